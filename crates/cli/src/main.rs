@@ -1,0 +1,45 @@
+//! `gaze2act`: the offline tools of the gaze2act system.
+//!
+//! One verb per job, each with examples in its `--help`:
+//! - `gaze2act recording info|frames` — inspect MCAP recordings.
+//! - `gaze2act bench replay` — measure the record/replay path without dora.
+
+mod bench_cmd;
+mod recording_cmd;
+
+use clap::{Parser, Subcommand};
+
+#[derive(Parser)]
+#[command(name = "gaze2act", version, about = "Offline tools of the gaze2act gaze-to-action system")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Inspect MCAP recordings made by the recorder node.
+    Recording(recording_cmd::RecordingArgs),
+    /// Benchmarks of the offline-measurable paths; prints medians and the machine.
+    Bench(bench_cmd::BenchArgs),
+}
+
+fn main() -> std::process::ExitCode {
+    tracing_subscriber::fmt()
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "warn".into()),
+        )
+        .with_writer(std::io::stderr)
+        .init();
+    let result = match Cli::parse().command {
+        Command::Recording(args) => recording_cmd::run(args),
+        Command::Bench(args) => bench_cmd::run(args),
+    };
+    match result {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            std::process::ExitCode::FAILURE
+        }
+    }
+}

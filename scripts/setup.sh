@@ -1,0 +1,57 @@
+#!/usr/bin/env bash
+# Installs everything gaze2act needs, idempotently, then builds the workspace.
+#   - Debian packages: Mesa EGL for MuJoCo's offscreen rendering (CPU, llvmpipe), a C toolchain.
+#   - Python-side packages into $GAZE2ACT_DEPS (project-owned, outside the clone):
+#       torch==2.13.0 (libtorch for tch), mujoco==3.17.0 (libmujoco.so.3.17.0 + headers),
+#       dora-rs-cli==1.1.0 (the `dora` command).
+#   - `cargo build --release` of every binary, linked into ./bin for the dataflow YAML files.
+# Re-running it skips whatever is already in place.
+set -euo pipefail
+source "$(dirname "${BASH_SOURCE[0]}")/env.sh"
+cd "$GAZE2ACT_ROOT"
+
+log() { printf '\033[1m[setup]\033[0m %s\n' "$*"; }
+
+# --- Debian packages -------------------------------------------------------------------------
+APT_PACKAGES=(libegl1 libegl-mesa0 libgl1-mesa-dri libgles2 libgl1 pkg-config)
+missing=()
+for p in "${APT_PACKAGES[@]}"; do
+  dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
+done
+if [ ${#missing[@]} -gt 0 ]; then
+  log "installing Debian packages: ${missing[*]}"
+  SUDO=""; [ "$(id -u)" -eq 0 ] || SUDO="sudo"
+  $SUDO apt-get update -qq
+  DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq --no-install-recommends "${missing[@]}"
+fi
+
+# --- Python-side packages --------------------------------------------------------------------
+PY_REQUIREMENTS=("torch==2.13.0" "mujoco==3.17.0" "dora-rs-cli==1.1.0")
+stamp="$GAZE2ACT_PY/.gaze2act-installed"
+want="${PY_REQUIREMENTS[*]}"
+if [ "$(cat "$stamp" 2>/dev/null)" != "$want" ]; then
+  log "installing ${want} into $GAZE2ACT_PY (downloads are cached in $PIP_CACHE_DIR)"
+  # pip --target does not merge into an existing directory (it skips what is there, `bin/`
+  # included), so install into a fresh one and swap it in.
+  fresh="$GAZE2ACT_PY.new.$$"
+  rm -rf "$fresh"
+  python3 -m pip install --quiet --disable-pip-version-check --target "$fresh" "${PY_REQUIREMENTS[@]}"
+  echo "$want" > "$fresh/.gaze2act-installed"
+  rm -rf "$GAZE2ACT_PY"
+  mv "$fresh" "$GAZE2ACT_PY"
+fi
+
+# mujoco-rs links `libmujoco.so` from MUJOCO_DYNAMIC_LINK_DIR; the wheel ships the versioned name.
+mkdir -p "$MUJOCO_DYNAMIC_LINK_DIR"
+ln -sf "$GAZE2ACT_PY/mujoco/libmujoco.so.3.17.0" "$MUJOCO_DYNAMIC_LINK_DIR/libmujoco.so"
+[ -e "$MUJOCO_DYNAMIC_LINK_DIR/libmujoco.so" ] || { echo "libmujoco.so.3.17.0 missing from the mujoco wheel in $GAZE2ACT_PY" >&2; exit 1; }
+command -v dora >/dev/null || { echo "dora CLI missing after install (expected in $GAZE2ACT_PY/bin)" >&2; exit 1; }
+
+# --- Build -----------------------------------------------------------------------------------
+log "building the workspace (release; target dir $CARGO_TARGET_DIR)"
+cargo build --release --workspace --bins --quiet
+mkdir -p bin
+for b in gaze2act recorder replayer sim-scene; do
+  ln -sf "$CARGO_TARGET_DIR/release/$b" "bin/$b"
+done
+log "ready: binaries in bin/, dora $(dora --version 2>/dev/null | head -1)"

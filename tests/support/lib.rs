@@ -1,0 +1,68 @@
+//! Helpers for the dataflow tests: find the built node binaries and run a dataflow with `dora run`.
+//!
+//! The binaries come from `./scripts/setup.sh` (which `./scripts/test.sh` runs first): it builds
+//! the workspace in release and links every binary into `bin/` at the repository root.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::time::{Duration, Instant};
+
+use anyhow::{Context, Result, bail};
+
+/// The repository root.
+pub fn repo_root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .parent()
+        .expect("tests/ has a parent")
+        .to_path_buf()
+}
+
+/// Absolute path of a workspace binary, e.g. `replayer`.
+pub fn binary(name: &str) -> Result<PathBuf> {
+    let linked = repo_root().join("bin").join(name);
+    let path = std::fs::canonicalize(&linked).with_context(|| {
+        format!(
+            "binary `{name}` not found at {} — run ./scripts/setup.sh (or ./scripts/test.sh) first",
+            linked.display()
+        )
+    })?;
+    Ok(path)
+}
+
+/// What a finished `dora run` printed.
+#[derive(Debug)]
+pub struct RunOutput {
+    pub stdout: String,
+    pub stderr: String,
+    pub elapsed: Duration,
+}
+
+/// Writes `yaml` to `dir/dataflow.yml` and runs it with `dora run`, failing if dora fails or the
+/// dataflow outlives `stop_after` by a wide margin.
+pub fn dora_run(dir: &Path, yaml: &str, stop_after: Duration) -> Result<RunOutput> {
+    let file = dir.join("dataflow.yml");
+    std::fs::write(&file, yaml).with_context(|| format!("writing {}", file.display()))?;
+    let start = Instant::now();
+    let output = Command::new("dora")
+        .arg("run")
+        .arg(&file)
+        .arg("--stop-after")
+        .arg(format!("{}s", stop_after.as_secs().max(1)))
+        .current_dir(dir)
+        .output()
+        .context("starting `dora run` (is the dora CLI on PATH? source scripts/env.sh)")?;
+    let out = RunOutput {
+        stdout: String::from_utf8_lossy(&output.stdout).into_owned(),
+        stderr: String::from_utf8_lossy(&output.stderr).into_owned(),
+        elapsed: start.elapsed(),
+    };
+    if !output.status.success() {
+        bail!("dora run failed ({}):\nstdout:\n{}\nstderr:\n{}", output.status, out.stdout, out.stderr);
+    }
+    Ok(out)
+}
+
+/// YAML-quoted absolute path, for dataflow files written by tests.
+pub fn yaml_path(path: &Path) -> String {
+    serde_json::to_string(&path.display().to_string()).expect("a path serialises")
+}
