@@ -43,7 +43,10 @@ fi
 
 # mujoco-rs links `libmujoco.so` from MUJOCO_DYNAMIC_LINK_DIR; the wheel ships the versioned name.
 mkdir -p "$MUJOCO_DYNAMIC_LINK_DIR"
-ln -sf "$GAZE2ACT_PY/mujoco/libmujoco.so.3.17.0" "$MUJOCO_DYNAMIC_LINK_DIR/libmujoco.so"
+# Binaries record the versioned soname, so both names must resolve through the rpath.
+for name in libmujoco.so libmujoco.so.3.17.0; do
+  ln -sf "$GAZE2ACT_PY/mujoco/libmujoco.so.3.17.0" "$MUJOCO_DYNAMIC_LINK_DIR/$name"
+done
 [ -e "$MUJOCO_DYNAMIC_LINK_DIR/libmujoco.so" ] || { echo "libmujoco.so.3.17.0 missing from the mujoco wheel in $GAZE2ACT_PY" >&2; exit 1; }
 command -v dora >/dev/null || { echo "dora CLI missing after install (expected in $GAZE2ACT_PY/bin)" >&2; exit 1; }
 

@@ -7,7 +7,7 @@ cd "$GAZE2ACT_ROOT"
 
 echo "[test] dora validate"
 for f in dataflow.yml configs/*.yml; do
-  dora validate "$f" >/dev/null || { echo "dora validate failed for $f" >&2; exit 1; }
+  dora validate --offline "$f" >/dev/null || { echo "dora validate failed for $f" >&2; exit 1; }
 done
 echo "[test] cargo test"
 cargo test --release --workspace

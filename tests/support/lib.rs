@@ -57,7 +57,12 @@ pub fn dora_run(dir: &Path, yaml: &str, stop_after: Duration) -> Result<RunOutpu
         elapsed: start.elapsed(),
     };
     if !output.status.success() {
-        bail!("dora run failed ({}):\nstdout:\n{}\nstderr:\n{}", output.status, out.stdout, out.stderr);
+        bail!(
+            "dora run failed ({}):\nstdout:\n{}\nstderr:\n{}",
+            output.status,
+            out.stdout,
+            out.stderr
+        );
     }
     Ok(out)
 }

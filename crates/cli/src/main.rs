@@ -10,7 +10,11 @@ mod recording_cmd;
 use clap::{Parser, Subcommand};
 
 #[derive(Parser)]
-#[command(name = "gaze2act", version, about = "Offline tools of the gaze2act gaze-to-action system")]
+#[command(
+    name = "gaze2act",
+    version,
+    about = "Offline tools of the gaze2act gaze-to-action system"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,

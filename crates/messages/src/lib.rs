@@ -27,9 +27,9 @@
 
 mod action;
 mod error;
+mod frame;
 mod gaze;
 mod geometry;
-mod frame;
 mod joints;
 mod params;
 mod rle;
@@ -40,9 +40,9 @@ mod trigger;
 pub use action::ActionChunk;
 pub use dora_message::metadata::{MetadataParameters, Parameter};
 pub use error::{DecodeError, EncodeError};
+pub use frame::{Image, ImageEncoding};
 pub use gaze::Gaze;
 pub use geometry::{PixelBox, PixelPoint};
-pub use frame::{Image, ImageEncoding};
 /// The `image` crate, re-exported so that users of [`Image::to_rgb8`] name the same version.
 pub use image as image_crate;
 pub use joints::{JointGroup, JointLayout};

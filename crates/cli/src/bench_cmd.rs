@@ -1,0 +1,115 @@
+//! `gaze2act bench`: repeatable measurements, reported as medians with the machine they ran on.
+
+use anyhow::{Context, Result};
+use clap::{Args, Subcommand};
+use gaze2act_recording::{Compression, ReplayBenchOptions, bench_replay};
+
+#[derive(Args)]
+pub struct BenchArgs {
+    #[command(subcommand)]
+    bench: Bench,
+}
+
+#[derive(Subcommand)]
+enum Bench {
+    /// Maximum replay rate of camera frames through Arrow IPC + MCAP (no dora, no sleeping).
+    ///
+    /// Example: gaze2act bench replay --frames 300 --width 640 --height 480 --repeat 5
+    Replay {
+        /// Frames per run.
+        #[arg(long, default_value_t = 300)]
+        frames: usize,
+        #[arg(long, default_value_t = 640)]
+        width: u32,
+        #[arg(long, default_value_t = 480)]
+        height: u32,
+        /// Chunk compression: zstd, lz4 or none.
+        #[arg(long, default_value = "zstd")]
+        compression: String,
+        /// Runs; the medians over them are reported.
+        #[arg(long, default_value_t = 5)]
+        repeat: usize,
+    },
+}
+
+pub fn run(args: BenchArgs) -> Result<()> {
+    match args.bench {
+        Bench::Replay {
+            frames,
+            width,
+            height,
+            compression,
+            repeat,
+        } => {
+            let compression = match compression.as_str() {
+                "zstd" => Compression::Zstd,
+                "lz4" => Compression::Lz4,
+                "none" => Compression::None,
+                other => anyhow::bail!("unknown compression `{other}`: use zstd, lz4 or none"),
+            };
+            let options = ReplayBenchOptions {
+                frames,
+                width,
+                height,
+                compression,
+                dir: None,
+            };
+            println!("machine: {}", machine());
+            let mut reports = Vec::new();
+            for i in 0..repeat.max(1) {
+                let report =
+                    bench_replay(&options).with_context(|| format!("bench run {}", i + 1))?;
+                eprintln!("run {}/{}:\n{report}", i + 1, repeat.max(1));
+                reports.push(report);
+            }
+            let median = |f: fn(&gaze2act_recording::ReplayBenchReport) -> f64| {
+                median(reports.iter().map(f).collect())
+            };
+            println!(
+                "median over {} runs of {frames} {width}×{height} rgb8 frames ({compression:?} chunks):",
+                reports.len()
+            );
+            println!(
+                "  encode→IPC→decode (memory):  {:8.1} frames/s",
+                median(|r| r.ipc_round_trip_fps)
+            );
+            println!(
+                "  record (IPC + MCAP write):   {:8.1} frames/s",
+                median(|r| r.write_fps)
+            );
+            println!(
+                "  replay (MCAP read + decode): {:8.1} frames/s",
+                median(|r| r.read_fps)
+            );
+            Ok(())
+        }
+    }
+}
+
+fn median(mut values: Vec<f64>) -> f64 {
+    values.sort_by(f64::total_cmp);
+    let n = values.len();
+    if n == 0 {
+        return f64::NAN;
+    }
+    if n % 2 == 1 {
+        values[n / 2]
+    } else {
+        (values[n / 2 - 1] + values[n / 2]) / 2.0
+    }
+}
+
+/// CPU model and core count, so that quoted numbers say where they came from.
+fn machine() -> String {
+    let model = std::fs::read_to_string("/proc/cpuinfo")
+        .ok()
+        .and_then(|s| {
+            s.lines()
+                .find(|l| l.starts_with("model name"))
+                .and_then(|l| l.split(':').nth(1))
+                .map(|m| m.trim().to_owned())
+        })
+        .unwrap_or_else(|| "unknown CPU".into());
+    let cores = std::thread::available_parallelism().map_or(0, |n| n.get());
+    format!("{model}, {cores} cores available")
+}
