@@ -11,7 +11,7 @@ rm -f out/demo-output.mcap
 echo "[demo] dora run configs/demo.yml (replaying recordings/demo.mcap)"
 dora run configs/demo.yml --stop-after 120s
 bin/gaze2act recording info out/demo-output.mcap
-bin/gaze2act recording frames out/demo-output.mcap robot_image out/frames/robot_image >/dev/null
+bin/gaze2act recording frames out/demo-output.mcap robot_image out/frames/robot_image 2>/dev/null
 echo
 echo "[demo] outputs:"
 echo "  out/demo-output.mcap        everything the dataflow produced (opens in Foxglove)"

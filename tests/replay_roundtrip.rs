@@ -85,8 +85,8 @@ fn assert_same_message(original: &RecordedMessage, copy: &RecordedMessage, index
     assert_eq!(copy.topic, original.topic, "message {index}: topic");
     // Compared as their stored JSON: that form is exact and also equates NaN with NaN.
     assert_eq!(
-        parameters_to_json(&copy.parameters).unwrap(),
-        parameters_to_json(&original.parameters).unwrap(),
+        parameters_to_json(&copy.parameters).expect("parameters serialise"),
+        parameters_to_json(&original.parameters).expect("parameters serialise"),
         "message {index} ({}): metadata",
         original.topic
     );

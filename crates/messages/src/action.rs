@@ -1,5 +1,6 @@
 //! Action chunks: H future joint targets from the policy.
 
+use std::cmp::Ordering::{Equal, Less};
 use std::sync::Arc;
 
 use arrow::array::{Array, ArrayRef, Float32Array};
@@ -58,7 +59,14 @@ impl ActionChunk {
         if let Some(i) = self.values.iter().position(|v| !v.is_finite()) {
             return Err(format!("value {i} is {}", self.values[i]));
         }
-        if let Some(j) = (0..d).find(|&j| !(self.lower[j] <= self.upper[j])) {
+        // NaN bounds fail this too: they compare as neither less nor equal.
+        let ordered = |j: usize| {
+            matches!(
+                self.lower[j].partial_cmp(&self.upper[j]),
+                Some(Less | Equal)
+            )
+        };
+        if let Some(j) = (0..d).find(|&j| !ordered(j)) {
             return Err(format!(
                 "joint {j} has lower {} > upper {}",
                 self.lower[j], self.upper[j]

@@ -202,9 +202,15 @@ fn one_target(mask: RleMask) -> Targets {
 
 /// Replaces one column of an encoded targets struct.
 fn with_column(encoded: &ArrayRef, name: &str, column: ArrayRef) -> ArrayRef {
-    let rows = encoded.as_any().downcast_ref::<StructArray>().unwrap();
+    let rows = encoded
+        .as_any()
+        .downcast_ref::<StructArray>()
+        .expect("targets encode as a struct");
     let (fields, mut columns, nulls) = rows.clone().into_parts();
-    let i = fields.iter().position(|f| f.name() == name).unwrap();
+    let i = fields
+        .iter()
+        .position(|f| f.name() == name)
+        .expect("column exists");
     columns[i] = column;
     let fields: Vec<_> = fields
         .iter()
