@@ -49,7 +49,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 ),
                 ("frame".to_owned(), Parameter::String("aria/rgb".into())),
             ]);
-            if let Some(ts) = chrono_like(t) {
+            if let Some(ts) = timestamp_param(t) {
                 p.insert("wall".to_owned(), ts);
             }
             let gaze: ArrayRef = Arc::new(Float32Array::from(vec![ms as f32 * 0.25, 240.5]));
@@ -90,32 +90,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     Ok(())
 }
 
-/// A `Parameter::Timestamp` through serde, without a chrono dependency.
-fn chrono_like(ns: u64) -> Option<Parameter> {
-    let secs = ns / 1_000_000_000;
-    let json = format!(
-        "{{\"Timestamp\":\"{}\"}}",
-        format_rfc3339(secs, (ns % 1_000_000_000) as u32)
-    );
-    serde_json::from_str(&json).ok()
-}
-
-fn format_rfc3339(secs: u64, nanos: u32) -> String {
-    let days = (secs / 86_400) as i64;
-    let rem = secs % 86_400;
-    let z = days + 719_468;
-    let era = z.div_euclid(146_097);
-    let doe = z.rem_euclid(146_097);
-    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
-    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
-    let mp = (5 * doy + 2) / 153;
-    let d = doy - (153 * mp + 2) / 5 + 1;
-    let mo = if mp < 10 { mp + 3 } else { mp - 9 };
-    let y = yoe + era * 400 + i64::from(mo <= 2);
-    format!(
-        "{y:04}-{mo:02}-{d:02}T{:02}:{:02}:{:02}.{nanos:09}Z",
-        rem / 3600,
-        rem % 3600 / 60,
-        rem % 60
-    )
+/// A `Parameter::Timestamp` at `ns` since the UNIX epoch.
+fn timestamp_param(ns: u64) -> Option<Parameter> {
+    let ns = i64::try_from(ns).ok()?;
+    Some(Parameter::Timestamp(
+        chrono::DateTime::from_timestamp_nanos(ns),
+    ))
 }

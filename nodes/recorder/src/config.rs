@@ -68,22 +68,9 @@ impl RecorderConfig {
     }
 }
 
-/// `YYYYmmdd-HHMMSS` in UTC, computed without a calendar crate.
+/// `YYYYmmdd-HHMMSS` in UTC.
 fn utc_stamp() -> String {
-    let secs = gaze2act_recording::now_ns() / 1_000_000_000;
-    let (days, rem) = ((secs / 86_400) as i64, secs % 86_400);
-    let (h, m, s) = (rem / 3600, rem % 3600 / 60, rem % 60);
-    // Civil-from-days (Howard Hinnant's algorithm).
-    let z = days + 719_468;
-    let era = z.div_euclid(146_097);
-    let doe = z.rem_euclid(146_097);
-    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
-    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
-    let mp = (5 * doy + 2) / 153;
-    let d = doy - (153 * mp + 2) / 5 + 1;
-    let mo = if mp < 10 { mp + 3 } else { mp - 9 };
-    let y = yoe + era * 400 + i64::from(mo <= 2);
-    format!("{y:04}{mo:02}{d:02}-{h:02}{m:02}{s:02}")
+    chrono::Utc::now().format("%Y%m%d-%H%M%S").to_string()
 }
 
 #[cfg(test)]
