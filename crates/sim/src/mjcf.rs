@@ -5,6 +5,7 @@
 //! [`crate::labels`]), lit only by a full-ambient headlight so each geom renders as its flat
 //! colour.
 
+use std::borrow::Cow;
 use std::fmt::Write as _;
 
 use crate::config::{Pattern, SceneConfig, TABLE_TOP_Z};
@@ -158,24 +159,34 @@ fn write_pattern_material(
 /// The segmentation variant: geoms lose their materials, lights are removed, the headlight gives
 /// full ambient light only and multisampling is off (no blended edges).
 fn segmentation_variant(rgb: &str) -> String {
-    let mut out = String::with_capacity(rgb.len());
-    let mut rest = rgb;
+    rewrite_elements(rgb, |element| {
+        if element.starts_with("<light ") {
+            Cow::Borrowed("")
+        } else if element.starts_with("<headlight ") {
+            Cow::Borrowed(FLAT_HEADLIGHT)
+        } else if element.starts_with("<quality ") {
+            Cow::Owned(replace_attribute(element, "offsamples", "0"))
+        } else if element.starts_with("<geom ") {
+            Cow::Owned(remove_attribute(element, "material"))
+        } else {
+            Cow::Borrowed(element)
+        }
+    })
+}
+
+/// Rewrites each `<…>` tag of an MJCF text through `f` (an empty result drops the tag); the text
+/// between tags is kept. Enough for the generated and Unitree files, which have no `>` in values.
+pub(crate) fn rewrite_elements<'a>(
+    xml: &'a str,
+    mut f: impl FnMut(&'a str) -> Cow<'a, str>,
+) -> String {
+    let mut out = String::with_capacity(xml.len());
+    let mut rest = xml;
     while let Some(pos) = rest.find('<') {
         out.push_str(&rest[..pos]);
         rest = &rest[pos..];
         let Some(end) = rest.find('>') else { break };
-        let element = &rest[..=end];
-        if element.starts_with("<light ") {
-            // dropped
-        } else if element.starts_with("<headlight ") {
-            out.push_str(FLAT_HEADLIGHT);
-        } else if element.starts_with("<quality ") {
-            out.push_str(&replace_attribute(element, "offsamples", "0"));
-        } else if element.starts_with("<geom ") {
-            out.push_str(&remove_attribute(element, "material"));
-        } else {
-            out.push_str(element);
-        }
+        out.push_str(&f(&rest[..=end]));
         rest = &rest[end + 1..];
     }
     out.push_str(rest);

@@ -6,12 +6,14 @@
 //! so the pelvis is welded where the scene's `g1_mount` body puts it. The scene attaches it with
 //! MJCF's `<model>` asset + `<attach prefix="g1/">`, so every G1 name gets a `g1/` prefix.
 
+use std::borrow::Cow;
 use std::path::{Path, PathBuf};
 
 use nalgebra::{Rotation3, Vector3};
 
 use crate::config::{RobotCameraConfig, RobotConfig};
 use crate::error::SimError;
+use crate::mjcf::rewrite_elements;
 
 /// Prefix of every G1 element name in the combined scene.
 pub const G1_PREFIX: &str = "g1/";
@@ -152,24 +154,13 @@ fn set_compiler_meshdir(xml: &str, meshdir: &Path) -> String {
 
 /// Removes `<freejoint .../>` and `<joint ... type="free" .../>` elements (the G1's floating base).
 fn remove_free_joints(xml: &str) -> String {
-    let mut out = String::with_capacity(xml.len());
-    let mut rest = xml;
-    while let Some(pos) = rest.find('<') {
-        out.push_str(&rest[..pos]);
-        rest = &rest[pos..];
-        let Some(end) = rest.find('>') else { break };
-        let element = &rest[..=end];
+    rewrite_elements(xml, |element| {
         let is_free = element.starts_with("<freejoint")
             || (element.starts_with("<joint")
                 && element.contains("type=\"free\"")
                 && element.ends_with("/>"));
-        if !is_free {
-            out.push_str(element);
-        }
-        rest = &rest[end + 1..];
-    }
-    out.push_str(rest);
-    out
+        Cow::Borrowed(if is_free { "" } else { element })
+    })
 }
 
 /// Escapes a string for an XML attribute value.

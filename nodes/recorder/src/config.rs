@@ -37,28 +37,17 @@ impl RecorderConfig {
             writer = writer.compression(c.parse::<Compression>().context("env COMPRESSION")?);
         }
         if let Ok(s) = std::env::var("CHUNK_SIZE") {
-            let bytes: u64 = s
-                .trim()
-                .parse()
-                .with_context(|| format!("env CHUNK_SIZE `{s}`"))?;
+            let bytes: u64 = gaze2act_node_env::parse("CHUNK_SIZE", &s)?;
             writer = writer.chunk_size(bytes);
         }
         let mut flush_interval = WriterOptions::DEFAULT_FLUSH_INTERVAL;
         if let Ok(s) = std::env::var("FLUSH_INTERVAL_MS") {
-            let ms: u64 = s
-                .trim()
-                .parse()
-                .with_context(|| format!("env FLUSH_INTERVAL_MS `{s}`"))?;
+            let ms: u64 = gaze2act_node_env::parse("FLUSH_INTERVAL_MS", &s)?;
             flush_interval = Duration::from_millis(ms.max(1));
         }
         writer = writer.flush_interval(flush_interval);
         if let Ok(s) = std::env::var("FOXGLOVE_IMAGES") {
-            let on = match s.trim().to_ascii_lowercase().as_str() {
-                "1" | "true" | "yes" | "on" => true,
-                "0" | "false" | "no" | "off" => false,
-                _ => anyhow::bail!("env FOXGLOVE_IMAGES `{s}` is not true/false"),
-            };
-            writer = writer.foxglove_images(on);
+            writer = writer.foxglove_images(gaze2act_node_env::parse_bool("FOXGLOVE_IMAGES", &s)?);
         }
         Ok(Self {
             output,

@@ -51,7 +51,7 @@ impl ReplayerConfig {
     /// Reads env `CONFIG` (a YAML file) first, then lets env `FILE`, `SPEED`, `LOOP`
     /// (`true`/`false`/`1`/`0`) and `TOPICS` (comma-separated) override single keys.
     pub fn from_env() -> anyhow::Result<Self> {
-        let var = |name: &str| std::env::var(name).ok().filter(|v| !v.trim().is_empty());
+        let var = gaze2act_node_env::var;
         Self::from_sources(
             var("CONFIG").as_deref().map(Path::new),
             var("FILE"),
@@ -85,32 +85,16 @@ impl ReplayerConfig {
             partial.file = Some(file.into());
         }
         if let Some(s) = speed {
-            partial.speed = Some(
-                s.trim()
-                    .parse()
-                    .with_context(|| format!("env SPEED `{s}` is not a number"))?,
-            );
+            partial.speed = Some(gaze2act_node_env::parse("SPEED", &s)?);
         }
         if let Some(s) = looping {
-            partial.looping = Some(match s.trim().to_ascii_lowercase().as_str() {
-                "1" | "true" | "yes" | "on" => true,
-                "0" | "false" | "no" | "off" => false,
-                _ => bail!("env LOOP `{s}` is not true/false"),
-            });
+            partial.looping = Some(gaze2act_node_env::parse_bool("LOOP", &s)?);
         }
         if let Some(s) = linger {
-            partial.linger_s = Some(
-                s.trim()
-                    .parse()
-                    .with_context(|| format!("env LINGER_S `{s}` is not a number"))?,
-            );
+            partial.linger_s = Some(gaze2act_node_env::parse("LINGER_S", &s)?);
         }
         if let Some(s) = start_delay {
-            partial.start_delay_s = Some(
-                s.trim()
-                    .parse()
-                    .with_context(|| format!("env START_DELAY_S `{s}` is not a number"))?,
-            );
+            partial.start_delay_s = Some(gaze2act_node_env::parse("START_DELAY_S", &s)?);
         }
         if let Some(s) = topics {
             partial.topics = Some(s.split(',').map(|t| t.trim().to_owned()).collect());

@@ -9,13 +9,7 @@ use anyhow::Context;
 use dora_node_api::DoraNode;
 
 fn main() -> anyhow::Result<()> {
-    tracing_subscriber::fmt()
-        .with_env_filter(
-            tracing_subscriber::EnvFilter::try_from_default_env()
-                .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info")),
-        )
-        .with_writer(std::io::stderr)
-        .init();
+    gaze2act_node_env::init_logging();
     let config = config::ReplayerConfig::from_env()?;
     let (node, events) = DoraNode::init_from_env()
         .map_err(|e| anyhow::anyhow!("{e}"))

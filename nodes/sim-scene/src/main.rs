@@ -10,7 +10,6 @@ mod outputs;
 use anyhow::Context as _;
 use dora_node_api::{DoraNode, Event, EventStream};
 use gaze2act_sim::SimScene;
-use tracing_subscriber::EnvFilter;
 
 use crate::node_config::NodeConfig;
 use crate::outputs::Outputs;
@@ -19,12 +18,7 @@ use crate::outputs::Outputs;
 const TICK: &str = "tick";
 
 fn main() -> anyhow::Result<()> {
-    tracing_subscriber::fmt()
-        .with_env_filter(
-            EnvFilter::try_from_default_env().unwrap_or_else(|_| EnvFilter::new("info")),
-        )
-        .with_writer(std::io::stderr)
-        .init();
+    gaze2act_node_env::init_logging();
     let config = NodeConfig::from_env_and_args()?;
     let (node, events) = DoraNode::init_from_env().context("cannot initialise the dora node")?;
     run(node, events, config)

@@ -56,11 +56,7 @@ fn apply_overrides(
         scene.output.jpeg_quality = quality;
     }
     if let Some(value) = var("LOOP") {
-        scene.output.loop_episode = match value.trim().to_ascii_lowercase().as_str() {
-            "1" | "true" | "yes" => true,
-            "0" | "false" | "no" => false,
-            other => bail!("LOOP={other:?}: expected `true` or `false`"),
-        };
+        scene.output.loop_episode = gaze2act_node_env::parse_bool("LOOP", &value)?;
     }
     Ok(())
 }

@@ -1,0 +1,62 @@
+//! Startup helpers shared by the gaze2act dora nodes, so that every node logs the same way and
+//! reads its `env:` settings from the dataflow YAML with the same spellings and error messages.
+
+use std::fmt::Display;
+use std::str::FromStr;
+
+use anyhow::{Context, bail};
+
+/// Logs to stderr (dora captures it per node), filtered by `RUST_LOG`, `info` by default.
+pub fn init_logging() {
+    tracing_subscriber::fmt()
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_default_env()
+                .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info")),
+        )
+        .with_writer(std::io::stderr)
+        .init();
+}
+
+/// The value of env `name`, unless unset or blank.
+pub fn var(name: &str) -> Option<String> {
+    std::env::var(name).ok().filter(|v| !v.trim().is_empty())
+}
+
+/// A yes/no setting: `true`/`false`, `1`/`0`, `yes`/`no`, `on`/`off` (any case).
+pub fn parse_bool(name: &str, value: &str) -> anyhow::Result<bool> {
+    match value.trim().to_ascii_lowercase().as_str() {
+        "1" | "true" | "yes" | "on" => Ok(true),
+        "0" | "false" | "no" | "off" => Ok(false),
+        _ => bail!("env {name}={value:?}: expected true or false"),
+    }
+}
+
+/// A number or other `FromStr` setting; the error names the variable and the value.
+pub fn parse<T>(name: &str, value: &str) -> anyhow::Result<T>
+where
+    T: FromStr,
+    T::Err: Display + Send + Sync + std::error::Error + 'static,
+{
+    value.trim().parse().with_context(|| {
+        format!(
+            "env {name}={value:?} is not a valid {}",
+            std::any::type_name::<T>()
+        )
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn bools_and_numbers_parse_with_named_errors() {
+        assert!(parse_bool("LOOP", " On ").unwrap());
+        assert!(!parse_bool("LOOP", "0").unwrap());
+        let err = parse_bool("LOOP", "maybe").unwrap_err().to_string();
+        assert!(err.contains("LOOP") && err.contains("maybe"), "{err}");
+        assert_eq!(parse::<f64>("SPEED", " 2.5").unwrap(), 2.5);
+        let err = format!("{:#}", parse::<u64>("CHUNK_SIZE", "-1").unwrap_err());
+        assert!(err.contains("CHUNK_SIZE") && err.contains("-1"), "{err}");
+    }
+}
