@@ -5,7 +5,9 @@
 //! CLI share these functions.
 
 mod error;
+pub mod features;
 mod mask;
+pub mod segment;
 
 pub use error::PerceptionError;
 pub use mask::Mask;

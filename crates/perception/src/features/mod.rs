@@ -1,0 +1,49 @@
+//! Dense patch features φ(image): a grid of cells, each a D-dim descriptor, compared by cosine.
+//!
+//! The paper uses DINOv3 ViT-L/16 tokens from five layers, each L2-normalised and then averaged.
+//! A backend here does the same with whatever "layers" it has (the built-in one: descriptor scales)
+//! and returns one [`FeatureMap`] per image, in a batch, so a tensor backend can run them at once.
+
+mod handcrafted;
+mod map;
+
+pub use handcrafted::{HandcraftedConfig, HandcraftedFeatures};
+pub use map::{FeatureMap, cosine};
+
+use image::RgbImage;
+use serde::{Deserialize, Serialize};
+
+use crate::PerceptionError;
+
+/// A dense feature extractor.
+pub trait FeatureExtractor: Send + Sync {
+    /// Name for logs and errors, e.g. `handcrafted`.
+    fn name(&self) -> &str;
+
+    /// One feature map per image. Maps are in the input image's pixel coordinates (a backend that
+    /// resizes to its input resolution scales `cell_px` accordingly).
+    fn extract(&self, images: &[&RgbImage]) -> Result<Vec<FeatureMap>, PerceptionError>;
+}
+
+/// Which feature backend to use (`features:` in the perception config).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "backend", rename_all = "snake_case", deny_unknown_fields)]
+pub enum FeaturesConfig {
+    /// Weight-free colour + gradient descriptors (the default).
+    Handcrafted(HandcraftedConfig),
+}
+
+impl Default for FeaturesConfig {
+    fn default() -> Self {
+        Self::Handcrafted(HandcraftedConfig::default())
+    }
+}
+
+impl FeaturesConfig {
+    /// Builds the configured backend.
+    pub fn build(&self) -> Result<Box<dyn FeatureExtractor>, PerceptionError> {
+        match self {
+            Self::Handcrafted(c) => Ok(Box::new(HandcraftedFeatures::new(c.clone())?)),
+        }
+    }
+}

@@ -1,0 +1,555 @@
+//! Graph-based segmentation (Felzenszwalb & Huttenlocher 2004) at several thresholds, giving
+//! candidates at several granularities the way SAM's automatic mode does.
+//!
+//! The edge list is sorted once (a counting sort on quantised weights) and reused for every
+//! threshold, which keeps three granularities of a 320×240 frame at a few milliseconds each.
+
+use gaze2act_messages::PixelPoint;
+use image::RgbImage;
+use serde::{Deserialize, Serialize};
+
+use super::Segmenter;
+use super::labels::{Component, LabelMap};
+use crate::{Mask, PerceptionError};
+
+/// Configuration of [`GraphSegmenter`] (`segmenter: { backend: graph, … }`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct GraphSegmenterConfig {
+    /// Working resolution: the image (or prompt crop) is resized so its longest side is at most
+    /// this before segmenting; masks come back at full resolution. Default 320.
+    pub max_side: u32,
+    /// Gaussian smoothing before building the graph, working pixels. Default 0.8.
+    pub sigma: f32,
+    /// Felzenszwalb thresholds `k` (larger → bigger segments), one granularity each, in RGB units
+    /// at the working resolution. Default `[100, 300, 1000]`.
+    pub thresholds: Vec<f32>,
+    /// Segments smaller than this (working pixels) are merged into a neighbour. Default 20.
+    pub min_segment_px: u32,
+    /// Candidates smaller than this fraction of the image are dropped. Default 0.0008.
+    pub min_area_frac: f32,
+    /// Candidates larger than this fraction of the image (table, wall, floor) are dropped.
+    /// Default 0.25.
+    pub max_area_frac: f32,
+    /// Candidates overlapping an earlier one by IoU above this are duplicates. Default 0.85.
+    pub dedupe_iou: f32,
+    /// Point prompts segment a square crop around the point of this fraction of the image's
+    /// longest side (at least 64 px). Default 0.35.
+    pub prompt_crop_frac: f32,
+    /// Point-prompt masks larger than this fraction of the crop are background. Default 0.4.
+    pub prompt_max_area_frac: f32,
+}
+
+impl Default for GraphSegmenterConfig {
+    fn default() -> Self {
+        Self {
+            max_side: 320,
+            sigma: 0.8,
+            thresholds: vec![100.0, 300.0, 1000.0],
+            min_segment_px: 20,
+            min_area_frac: 0.0008,
+            max_area_frac: 0.25,
+            dedupe_iou: 0.85,
+            prompt_crop_frac: 0.35,
+            prompt_max_area_frac: 0.4,
+        }
+    }
+}
+
+/// Multi-threshold graph-based segmenter.
+pub struct GraphSegmenter {
+    config: GraphSegmenterConfig,
+}
+
+impl GraphSegmenter {
+    pub fn new(config: GraphSegmenterConfig) -> Result<Self, PerceptionError> {
+        let bad = |reason: String| Err(PerceptionError::Config(format!("segmenter: {reason}")));
+        if config.max_side < 16 {
+            return bad(format!("max_side = {} must be ≥ 16", config.max_side));
+        }
+        if config.thresholds.is_empty() || config.thresholds.iter().any(|k| !(*k > 0.0)) {
+            return bad(format!(
+                "thresholds = {:?} must be positive",
+                config.thresholds
+            ));
+        }
+        if !(0.0..1.0).contains(&config.min_area_frac)
+            || !(config.min_area_frac < config.max_area_frac && config.max_area_frac <= 1.0)
+        {
+            return bad(format!(
+                "need 0 ≤ min_area_frac ({}) < max_area_frac ({}) ≤ 1",
+                config.min_area_frac, config.max_area_frac
+            ));
+        }
+        if !(config.sigma >= 0.0) || !(config.prompt_crop_frac > 0.0) {
+            return bad("sigma and prompt_crop_frac must be ≥ 0 and > 0".into());
+        }
+        Ok(Self { config })
+    }
+
+    pub fn config(&self) -> &GraphSegmenterConfig {
+        &self.config
+    }
+
+    /// Label maps of a region of `image`, one per threshold.
+    pub fn label_maps(
+        &self,
+        image: &RgbImage,
+        offset: (u32, u32),
+        region: (u32, u32),
+    ) -> Result<Vec<LabelMap>, PerceptionError> {
+        let (rw, rh) = region;
+        if rw == 0 || rh == 0 {
+            return Err(PerceptionError::EmptyImage {
+                what: "segmenter input",
+                width: rw,
+                height: rh,
+            });
+        }
+        let crop = image::imageops::crop_imm(image, offset.0, offset.1, rw, rh).to_image();
+        let scale = (self.config.max_side as f32 / rw.max(rh) as f32).min(1.0);
+        let (w, h) = (
+            ((rw as f32 * scale).round() as u32).max(1),
+            ((rh as f32 * scale).round() as u32).max(1),
+        );
+        let work = if (w, h) == (rw, rh) {
+            crop
+        } else {
+            image::imageops::resize(&crop, w, h, image::imageops::FilterType::Triangle)
+        };
+        let work = if self.config.sigma > 0.0 {
+            imageproc::filter::gaussian_blur_f32(&work, self.config.sigma)
+        } else {
+            work
+        };
+        let edges = SortedEdges::new(&work);
+        Ok(self
+            .config
+            .thresholds
+            .iter()
+            .map(|&k| {
+                let (mut labels, _) =
+                    edges.segment(w as usize * h as usize, k, self.config.min_segment_px);
+                let count = absorb_thin(&mut labels, &work);
+                LabelMap {
+                    width: w as usize,
+                    height: h as usize,
+                    full_width: image.width(),
+                    full_height: image.height(),
+                    offset,
+                    region,
+                    labels,
+                    count,
+                }
+            })
+            .collect())
+    }
+
+    /// Candidates of every granularity with their working-resolution component, filtered by size
+    /// and de-duplicated.
+    fn filtered(
+        &self,
+        maps: &[LabelMap],
+        min_frac: f32,
+        max_frac: f32,
+        keep: impl Fn(&LabelMap, &Component) -> bool,
+    ) -> Vec<Mask> {
+        let mut out: Vec<Mask> = Vec::new();
+        for map in maps {
+            let total = (map.width * map.height) as f32;
+            for c in map.components() {
+                let frac = c.area as f32 / total;
+                if frac < min_frac || frac > max_frac || !keep(map, &c) {
+                    continue;
+                }
+                let mask = map.mask(&c);
+                if mask.is_empty() {
+                    continue;
+                }
+                if out.iter().all(|m| m.iou(&mask) <= self.config.dedupe_iou) {
+                    out.push(mask);
+                }
+            }
+        }
+        out
+    }
+}
+
+impl Segmenter for GraphSegmenter {
+    fn name(&self) -> &str {
+        "graph"
+    }
+
+    fn candidates(&self, image: &RgbImage) -> Result<Vec<Mask>, PerceptionError> {
+        let maps = self.label_maps(image, (0, 0), image.dimensions())?;
+        Ok(self.filtered(
+            &maps,
+            self.config.min_area_frac,
+            self.config.max_area_frac,
+            |_, _| true,
+        ))
+    }
+
+    fn at_point(&self, image: &RgbImage, point: PixelPoint) -> Result<Vec<Mask>, PerceptionError> {
+        let (w, h) = image.dimensions();
+        let Some((px, py)) = point.pixel_in(w, h) else {
+            return Err(PerceptionError::GazeOutside {
+                u: point.u,
+                v: point.v,
+                width: w,
+                height: h,
+            });
+        };
+        // Grow the crop until the point's segments lie inside it: a segment cut by the crop
+        // border is a piece of something bigger than the crop.
+        let mut side = ((w.max(h) as f32 * self.config.prompt_crop_frac) as u32).max(64);
+        let mut fallback = Vec::new();
+        loop {
+            let (cw, ch) = (side.min(w), side.min(h));
+            let x0 = px.saturating_sub(cw / 2).min(w - cw);
+            let y0 = py.saturating_sub(ch / 2).min(h - ch);
+            let maps = self.label_maps(image, (x0, y0), (cw, ch))?;
+            let whole = (cw, ch) == (w, h);
+            let max_area = self.config.prompt_max_area_frac * (cw as f32 * ch as f32);
+            let mut masks = self.filtered(&maps, 0.0, 1.0, |map, c| {
+                map.label_at(px, py) == Some(c.label)
+            });
+            masks.retain(|m| (m.area() as f32) <= max_area);
+            masks.sort_by_key(Mask::area);
+            let inside: Vec<Mask> = masks
+                .iter()
+                .filter(|m| whole || !touches_crop_border(m, (x0, y0), (cw, ch), (w, h)))
+                .cloned()
+                .collect();
+            if !inside.is_empty() {
+                return Ok(inside);
+            }
+            if fallback.is_empty() {
+                fallback = masks;
+            }
+            if whole {
+                return Ok(fallback);
+            }
+            side = side.saturating_mul(2);
+        }
+    }
+}
+
+/// Whether `mask` reaches a side of the crop that is not also a side of the image.
+fn touches_crop_border(
+    mask: &Mask,
+    (x0, y0): (u32, u32),
+    (cw, ch): (u32, u32),
+    (w, h): (u32, u32),
+) -> bool {
+    let Some(b) = mask.bbox() else {
+        return false;
+    };
+    (b.x0 <= x0 && x0 > 0)
+        || (b.y0 <= y0 && y0 > 0)
+        || (b.x1 >= x0 + cw && x0 + cw < w)
+        || (b.y1 >= y0 + ch && y0 + ch < h)
+}
+
+/// The 8-connected pixel graph with edges in ascending order of colour distance.
+struct SortedEdges {
+    /// (pixel a, pixel b) in ascending weight order.
+    pairs: Vec<(u32, u32)>,
+    weights: Vec<f32>,
+}
+
+/// Weights are quantised to 1/4 RGB unit for the counting sort.
+const QUANT: f32 = 4.0;
+
+impl SortedEdges {
+    fn new(img: &RgbImage) -> Self {
+        let (w, h) = (img.width() as usize, img.height() as usize);
+        let px = img.as_raw();
+        let dist = |a: usize, b: usize| {
+            let (pa, pb) = (&px[a * 3..a * 3 + 3], &px[b * 3..b * 3 + 3]);
+            let d: i32 = (0..3)
+                .map(|i| (i32::from(pa[i]) - i32::from(pb[i])).pow(2))
+                .sum();
+            (d as f32).sqrt()
+        };
+        let mut raw: Vec<(u32, u32, u16)> = Vec::with_capacity(w * h * 4);
+        for y in 0..h {
+            for x in 0..w {
+                let a = y * w + x;
+                let mut push =
+                    |b: usize| raw.push((a as u32, b as u32, (dist(a, b) * QUANT) as u16));
+                if x + 1 < w {
+                    push(a + 1);
+                }
+                if y + 1 < h {
+                    push(a + w);
+                    if x + 1 < w {
+                        push(a + w + 1);
+                    }
+                    if x > 0 {
+                        push(a + w - 1);
+                    }
+                }
+            }
+        }
+        let buckets = (442.0 * QUANT) as usize + 1;
+        let mut start = vec![0usize; buckets + 1];
+        for e in &raw {
+            start[e.2 as usize + 1] += 1;
+        }
+        for i in 0..buckets {
+            start[i + 1] += start[i];
+        }
+        let mut pairs = vec![(0u32, 0u32); raw.len()];
+        let mut weights = vec![0f32; raw.len()];
+        for e in &raw {
+            let slot = &mut start[e.2 as usize];
+            pairs[*slot] = (e.0, e.1);
+            weights[*slot] = f32::from(e.2) / QUANT;
+            *slot += 1;
+        }
+        Self { pairs, weights }
+    }
+
+    /// Felzenszwalb–Huttenlocher merging with threshold `k`, then small segments merged away.
+    /// Returns labels `0..count` per pixel.
+    fn segment(&self, n: usize, k: f32, min_size: u32) -> (Vec<u32>, usize) {
+        let mut sets = DisjointSets::new(n);
+        let mut internal = vec![0f32; n];
+        for (&(a, b), &w) in self.pairs.iter().zip(&self.weights) {
+            let (ra, rb) = (sets.find(a), sets.find(b));
+            if ra == rb {
+                continue;
+            }
+            let ta = internal[ra as usize] + k / sets.size(ra) as f32;
+            let tb = internal[rb as usize] + k / sets.size(rb) as f32;
+            if w <= ta.min(tb) {
+                let r = sets.union(ra, rb);
+                internal[r as usize] = w;
+            }
+        }
+        for &(a, b) in &self.pairs {
+            let (ra, rb) = (sets.find(a), sets.find(b));
+            if ra != rb && (sets.size(ra) < min_size || sets.size(rb) < min_size) {
+                sets.union(ra, rb);
+            }
+        }
+        let mut ids = vec![u32::MAX; n];
+        let mut labels = vec![0u32; n];
+        let mut count = 0u32;
+        for (i, label) in labels.iter_mut().enumerate() {
+            let r = sets.find(i as u32) as usize;
+            if ids[r] == u32::MAX {
+                ids[r] = count;
+                count += 1;
+            }
+            *label = ids[r];
+        }
+        (labels, count as usize)
+    }
+}
+
+/// Blur turns a sharp edge into a 1–2 px band of in-between colours that becomes a thin ring
+/// segment of its own. Hand each pixel of such a band (area / boundary length < 1.6) to the
+/// neighbouring non-thin segment it resembles most, then renumber labels `0..count`.
+fn absorb_thin(labels: &mut [u32], img: &RgbImage) -> usize {
+    let (w, h) = (img.width() as usize, img.height() as usize);
+    let n_labels = labels.iter().copied().max().map_or(0, |m| m as usize + 1);
+    let mut area = vec![0u32; n_labels];
+    let mut boundary = vec![0u32; n_labels];
+    for y in 0..h {
+        for x in 0..w {
+            let l = labels[y * w + x];
+            area[l as usize] += 1;
+            let edge = (x > 0 && labels[y * w + x - 1] != l)
+                || (x + 1 < w && labels[y * w + x + 1] != l)
+                || (y > 0 && labels[(y - 1) * w + x] != l)
+                || (y + 1 < h && labels[(y + 1) * w + x] != l);
+            boundary[l as usize] += u32::from(edge);
+        }
+    }
+    let thin: Vec<bool> = area
+        .iter()
+        .zip(&boundary)
+        .map(|(&a, &b)| b > 0 && (a as f32) < 1.6 * b as f32)
+        .collect();
+    if thin.iter().all(|t| !t) || thin.iter().all(|&t| t) {
+        return renumber(labels);
+    }
+    let px = img.as_raw();
+    let dist = |a: usize, b: usize| -> i32 {
+        (0..3)
+            .map(|i| (i32::from(px[a * 3 + i]) - i32::from(px[b * 3 + i])).pow(2))
+            .sum()
+    };
+    // A few passes fill bands up to ~3 px wide from both sides.
+    for _ in 0..3 {
+        let snapshot = labels.to_vec();
+        let mut changed = false;
+        for y in 0..h {
+            for x in 0..w {
+                let i = y * w + x;
+                if !thin[snapshot[i] as usize] {
+                    continue;
+                }
+                let mut best: Option<(i32, u32)> = None;
+                for (dx, dy) in [
+                    (-1i64, 0i64),
+                    (1, 0),
+                    (0, -1),
+                    (0, 1),
+                    (-1, -1),
+                    (1, -1),
+                    (-1, 1),
+                    (1, 1),
+                ] {
+                    let (nx, ny) = (x as i64 + dx, y as i64 + dy);
+                    if nx < 0 || ny < 0 || nx >= w as i64 || ny >= h as i64 {
+                        continue;
+                    }
+                    let j = ny as usize * w + nx as usize;
+                    let l = snapshot[j];
+                    if thin[l as usize] {
+                        continue;
+                    }
+                    let d = dist(i, j);
+                    if best.is_none_or(|(bd, _)| d < bd) {
+                        best = Some((d, l));
+                    }
+                }
+                if let Some((_, l)) = best {
+                    labels[i] = l;
+                    changed = true;
+                }
+            }
+        }
+        if !changed {
+            break;
+        }
+    }
+    renumber(labels)
+}
+
+/// Renumbers labels to `0..count` in order of first appearance; returns `count`.
+fn renumber(labels: &mut [u32]) -> usize {
+    let n = labels.iter().copied().max().map_or(0, |m| m as usize + 1);
+    let mut ids = vec![u32::MAX; n];
+    let mut count = 0u32;
+    for l in labels.iter_mut() {
+        if ids[*l as usize] == u32::MAX {
+            ids[*l as usize] = count;
+            count += 1;
+        }
+        *l = ids[*l as usize];
+    }
+    count as usize
+}
+
+/// Union–find with path halving and union by size.
+struct DisjointSets {
+    parent: Vec<u32>,
+    size: Vec<u32>,
+}
+
+impl DisjointSets {
+    fn new(n: usize) -> Self {
+        Self {
+            parent: (0..n as u32).collect(),
+            size: vec![1; n],
+        }
+    }
+
+    fn find(&mut self, mut x: u32) -> u32 {
+        while self.parent[x as usize] != x {
+            let p = self.parent[x as usize];
+            self.parent[x as usize] = self.parent[p as usize];
+            x = self.parent[x as usize];
+        }
+        x
+    }
+
+    fn size(&self, root: u32) -> u32 {
+        self.size[root as usize]
+    }
+
+    fn union(&mut self, a: u32, b: u32) -> u32 {
+        let (big, small) = if self.size[a as usize] >= self.size[b as usize] {
+            (a, b)
+        } else {
+            (b, a)
+        };
+        self.parent[small as usize] = big;
+        self.size[big as usize] += self.size[small as usize];
+        big
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Grey background with a red disc and a blue square.
+    fn scene() -> RgbImage {
+        RgbImage::from_fn(200, 150, |x, y| {
+            let (dx, dy) = (x as f32 - 60.0, y as f32 - 70.0);
+            if dx * dx + dy * dy < 25.0 * 25.0 {
+                image::Rgb([200, 30, 30])
+            } else if (120..170).contains(&x) && (40..100).contains(&y) {
+                image::Rgb([30, 40, 200])
+            } else {
+                image::Rgb([128, 128, 128])
+            }
+        })
+    }
+
+    fn square() -> Mask {
+        Mask::from_fn(200, 150, |x, y| {
+            (120..170).contains(&x) && (40..100).contains(&y)
+        })
+    }
+
+    #[test]
+    fn finds_both_objects_as_candidates() {
+        let seg = GraphSegmenter::new(GraphSegmenterConfig::default()).unwrap();
+        let cands = seg.candidates(&scene()).unwrap();
+        let disc = Mask::from_fn(200, 150, |x, y| {
+            let (dx, dy) = (x as f32 + 0.5 - 60.0, y as f32 + 0.5 - 70.0);
+            dx * dx + dy * dy < 25.0 * 25.0
+        });
+        let best = |gt: &Mask| cands.iter().map(|c| c.iou(gt)).fold(0.0, f32::max);
+
+        assert!(best(&disc) > 0.9, "disc IoU {}", best(&disc));
+        assert!(best(&square()) > 0.9, "square IoU {}", best(&square()));
+        // The background is larger than max_area_frac.
+        assert!(cands.iter().all(|c| c.area() < 200 * 150 / 4));
+    }
+
+    #[test]
+    fn point_prompt_returns_the_object_under_the_point() {
+        let seg = GraphSegmenter::new(GraphSegmenterConfig::default()).unwrap();
+        let masks = seg
+            .at_point(&scene(), PixelPoint::new(140.0, 70.0))
+            .unwrap();
+        assert!(!masks.is_empty());
+        assert!(masks.iter().all(|m| m.get(140, 70)));
+        assert!(
+            masks[0].iou(&square()) > 0.9,
+            "IoU {}",
+            masks[0].iou(&square())
+        );
+        assert!(seg.at_point(&scene(), PixelPoint::new(-1.0, 3.0)).is_err());
+        assert!(
+            seg.at_point(&scene(), PixelPoint::new(f32::NAN, 3.0))
+                .is_err()
+        );
+    }
+
+    #[test]
+    fn rejects_bad_config() {
+        let bad = GraphSegmenterConfig {
+            thresholds: vec![],
+            ..GraphSegmenterConfig::default()
+        };
+        assert!(GraphSegmenter::new(bad).is_err());
+    }
+}

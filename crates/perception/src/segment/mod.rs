@@ -1,0 +1,50 @@
+//! Segmenters: a point prompt gives the masks around a point (the ego image at the gaze), the
+//! automatic mode gives object-sized candidate masks (the robot image).
+//!
+//! Like SAM, a segmenter may answer with several granularities; the grounder compares them all.
+
+mod graph;
+mod labels;
+
+pub use graph::{GraphSegmenter, GraphSegmenterConfig};
+pub use labels::LabelMap;
+
+use gaze2act_messages::PixelPoint;
+use image::RgbImage;
+use serde::{Deserialize, Serialize};
+
+use crate::{Mask, PerceptionError};
+
+/// A segmentation backend.
+pub trait Segmenter: Send + Sync {
+    /// Name for logs and errors, e.g. `graph`.
+    fn name(&self) -> &str;
+
+    /// Automatic mode: candidate object masks of the whole image, sized like the image.
+    fn candidates(&self, image: &RgbImage) -> Result<Vec<Mask>, PerceptionError>;
+
+    /// Point prompt: masks containing `point`, finest first, sized like the image.
+    fn at_point(&self, image: &RgbImage, point: PixelPoint) -> Result<Vec<Mask>, PerceptionError>;
+}
+
+/// Which segmenter to use (`segmenter:` in the perception config).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "backend", rename_all = "snake_case", deny_unknown_fields)]
+pub enum SegmenterConfig {
+    /// Graph-based (Felzenszwalb–Huttenlocher) segmentation at several thresholds (the default).
+    Graph(GraphSegmenterConfig),
+}
+
+impl Default for SegmenterConfig {
+    fn default() -> Self {
+        Self::Graph(GraphSegmenterConfig::default())
+    }
+}
+
+impl SegmenterConfig {
+    pub fn build(&self) -> Result<Box<dyn Segmenter>, PerceptionError> {
+        match self {
+            Self::Graph(c) => Ok(Box::new(GraphSegmenter::new(c.clone())?)),
+        }
+    }
+}
