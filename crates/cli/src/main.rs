@@ -2,9 +2,11 @@
 //!
 //! One verb per job, each with examples in its `--help`:
 //! - `gaze2act recording info|frames` — inspect MCAP recordings.
+//! - `gaze2act ground` — ground a gaze point in the robot view (one case or a batch).
 //! - `gaze2act bench replay` — measure the record/replay path without dora.
 
 mod bench_cmd;
+mod ground_cmd;
 mod recording_cmd;
 
 use clap::{Parser, Subcommand};
@@ -24,6 +26,8 @@ struct Cli {
 enum Command {
     /// Inspect MCAP recordings made by the recorder node.
     Recording(recording_cmd::RecordingArgs),
+    /// Ground a gaze point of an ego image in a robot image (mask + point + score).
+    Ground(ground_cmd::GroundArgs),
     /// Benchmarks of the offline-measurable paths; prints medians and the machine.
     Bench(bench_cmd::BenchArgs),
 }
@@ -38,6 +42,7 @@ fn main() -> std::process::ExitCode {
     let result = match Cli::parse().command {
         Command::Recording(args) => recording_cmd::run(args),
         Command::Bench(args) => bench_cmd::run(args),
+        Command::Ground(args) => ground_cmd::run(args),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,

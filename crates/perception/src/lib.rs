@@ -3,11 +3,21 @@
 //!
 //! No dora here: the `grounding`, `mask-tracker` and `prompt-renderer` nodes and the `gaze2act`
 //! CLI share these functions.
+//!
+//! - [`features`]: dense patch features φ behind the [`features::FeatureExtractor`] trait.
+//! - [`segment`]: point-prompt and automatic segmentation behind [`segment::Segmenter`].
+//! - [`grounding`]: coarse (mask) and fine (point) matching, look-alike tie-break → [`Grounding`].
+//! - [`fixation`]: the fixation held at a trigger, from recent gaze samples.
 
+mod config;
 mod error;
 pub mod features;
+pub mod fixation;
+pub mod grounding;
 mod mask;
 pub mod segment;
 
+pub use config::PerceptionConfig;
 pub use error::PerceptionError;
+pub use grounding::{Grounder, Grounding, GroundingConfig};
 pub use mask::Mask;

@@ -5,12 +5,23 @@ use gaze2act_messages::{PixelBox, PixelPoint, RleMask};
 use crate::PerceptionError;
 
 /// A binary mask over an image, one byte per pixel (0 outside, 1 inside), row-major.
-#[derive(Debug, Clone, PartialEq, Eq)]
+#[derive(Debug, Clone)]
 pub struct Mask {
     width: u32,
     height: u32,
     bits: Vec<u8>,
+    /// A box (x0, y0, x1, y1, exclusive) that contains every inside pixel, possibly loosely:
+    /// the geometry below only visits it, which keeps small masks in big frames cheap.
+    bounds: [u32; 4],
 }
+
+impl PartialEq for Mask {
+    fn eq(&self, other: &Self) -> bool {
+        self.width == other.width && self.height == other.height && self.bits == other.bits
+    }
+}
+
+impl Eq for Mask {}
 
 impl Mask {
     /// An all-outside mask.
@@ -19,7 +30,32 @@ impl Mask {
             width,
             height,
             bits: vec![0; width as usize * height as usize],
+            bounds: [0; 4],
         }
+    }
+
+    fn with_bits(width: u32, height: u32, bits: Vec<u8>) -> Self {
+        let mut m = Self {
+            width,
+            height,
+            bits,
+            bounds: [0, 0, width, height],
+        };
+        m.bounds = m.bbox().map_or([0; 4], |b| [b.x0, b.y0, b.x1, b.y1]);
+        m
+    }
+
+    /// Rows `y0..y1` and columns `x0..x1` that can hold inside pixels.
+    fn span(&self) -> (usize, usize, usize, usize) {
+        let [x0, y0, x1, y1] = self.bounds;
+        (x0 as usize, y0 as usize, x1 as usize, y1 as usize)
+    }
+
+    /// Inside pixels of row `y` within the bounds, as a slice starting at column `x0`.
+    fn row(&self, y: usize) -> &[u8] {
+        let (x0, _, x1, _) = self.span();
+        let w = self.width as usize;
+        &self.bits[y * w + x0..y * w + x1.max(x0)]
     }
 
     /// From per-pixel values, non-zero meaning inside.
@@ -32,11 +68,11 @@ impl Mask {
                 got: format!("{} pixels", pixels.len()),
             });
         }
-        Ok(Self {
+        Ok(Self::with_bits(
             width,
             height,
-            bits: pixels.iter().map(|&p| u8::from(p != 0)).collect(),
-        })
+            pixels.iter().map(|&p| u8::from(p != 0)).collect(),
+        ))
     }
 
     /// From a predicate over pixel coordinates.
@@ -47,20 +83,16 @@ impl Mask {
                 bits.push(u8::from(inside(x, y)));
             }
         }
-        Self {
-            width,
-            height,
-            bits,
-        }
+        Self::with_bits(width, height, bits)
     }
 
     /// From an 8-bit image (e.g. a mask PNG), inside where the value is ≥ 128.
     pub fn from_gray(image: &image::GrayImage) -> Self {
-        Self {
-            width: image.width(),
-            height: image.height(),
-            bits: image.as_raw().iter().map(|&p| u8::from(p >= 128)).collect(),
-        }
+        Self::with_bits(
+            image.width(),
+            image.height(),
+            image.as_raw().iter().map(|&p| u8::from(p >= 128)).collect(),
+        )
     }
 
     pub fn from_rle(rle: &RleMask) -> Self {
@@ -69,11 +101,7 @@ impl Mask {
             .into_iter()
             .map(|p| u8::from(p != 0))
             .collect();
-        Self {
-            width: rle.width(),
-            height: rle.height(),
-            bits,
-        }
+        Self::with_bits(rle.width(), rle.height(), bits)
     }
 
     /// The wire form; fails only for a zero-sized mask.
@@ -118,6 +146,14 @@ impl Mask {
         if x < self.width && y < self.height {
             let i = self.index(x, y);
             self.bits[i] = u8::from(inside);
+            if inside {
+                let b = &mut self.bounds;
+                if b[0] >= b[2] || b[1] >= b[3] {
+                    *b = [x, y, x + 1, y + 1];
+                } else {
+                    *b = [b[0].min(x), b[1].min(y), b[2].max(x + 1), b[3].max(y + 1)];
+                }
+            }
         }
     }
 
@@ -132,60 +168,88 @@ impl Mask {
     }
 
     pub fn area(&self) -> usize {
-        self.bits.iter().filter(|&&b| b != 0).count()
+        let (_, y0, _, y1) = self.span();
+        (y0..y1)
+            .map(|y| self.row(y).iter().filter(|&&b| b != 0).count())
+            .sum()
     }
 
     pub fn is_empty(&self) -> bool {
-        self.bits.iter().all(|&b| b == 0)
+        self.area() == 0
     }
 
     /// Tight box, exclusive max corner; `None` when empty.
     pub fn bbox(&self) -> Option<PixelBox> {
-        let w = self.width as usize;
-        let (mut x0, mut y0, mut x1, mut y1) = (usize::MAX, usize::MAX, 0, 0);
-        for (y, row) in self.bits.chunks_exact(w.max(1)).enumerate() {
+        let (bx0, y0, _, y1) = self.span();
+        let (mut x0, mut ys, mut x1, mut ye) = (usize::MAX, usize::MAX, 0, 0);
+        for y in y0..y1 {
+            let row = self.row(y);
             let Some(first) = row.iter().position(|&b| b != 0) else {
                 continue;
             };
             let last = row.iter().rposition(|&b| b != 0).unwrap_or(first);
-            x0 = x0.min(first);
-            x1 = x1.max(last + 1);
-            y0 = y0.min(y);
-            y1 = y + 1;
+            x0 = x0.min(bx0 + first);
+            x1 = x1.max(bx0 + last + 1);
+            ys = ys.min(y);
+            ye = y + 1;
         }
         (x0 != usize::MAX).then(|| PixelBox {
             x0: x0 as u32,
-            y0: y0 as u32,
+            y0: ys as u32,
             x1: x1 as u32,
-            y1: y1 as u32,
+            y1: ye as u32,
         })
     }
 
     /// Mean pixel position (pixel centres); `None` when empty.
     pub fn centroid(&self) -> Option<PixelPoint> {
-        let w = self.width as usize;
+        let (x0, y0, _, y1) = self.span();
         let (mut sx, mut sy, mut n) = (0f64, 0f64, 0usize);
-        for (i, &b) in self.bits.iter().enumerate() {
-            if b != 0 {
-                sx += (i % w) as f64;
-                sy += (i / w) as f64;
-                n += 1;
+        for y in y0..y1 {
+            for (i, &b) in self.row(y).iter().enumerate() {
+                if b != 0 {
+                    sx += (x0 + i) as f64;
+                    sy += y as f64;
+                    n += 1;
+                }
             }
         }
         (n > 0).then(|| PixelPoint::new((sx / n as f64 + 0.5) as f32, (sy / n as f64 + 0.5) as f32))
     }
 
+    /// Inside pixels shared with `other` (0 for masks of different sizes).
+    pub fn intersection(&self, other: &Mask) -> usize {
+        if self.width != other.width || self.height != other.height {
+            return 0;
+        }
+        let (a, b) = (self.bounds, other.bounds);
+        let (x0, y0, x1, y1) = (
+            a[0].max(b[0]),
+            a[1].max(b[1]),
+            a[2].min(b[2]),
+            a[3].min(b[3]),
+        );
+        if x0 >= x1 || y0 >= y1 {
+            return 0;
+        }
+        let w = self.width as usize;
+        (y0 as usize..y1 as usize)
+            .map(|y| {
+                let r = y * w + x0 as usize..y * w + x1 as usize;
+                self.bits[r.clone()]
+                    .iter()
+                    .zip(&other.bits[r])
+                    .filter(|(p, q)| **p & **q != 0)
+                    .count()
+            })
+            .sum()
+    }
+
     /// Intersection over union; 0 for two empty masks or masks of different sizes.
     pub fn iou(&self, other: &Mask) -> f32 {
-        if self.width != other.width || self.height != other.height {
-            return 0.0;
-        }
-        let (mut inter, mut union) = (0usize, 0usize);
-        for (&a, &b) in self.bits.iter().zip(&other.bits) {
-            inter += usize::from(a & b);
-            union += usize::from(a | b);
-        }
-        if union == 0 {
+        let inter = self.intersection(other);
+        let union = self.area() + other.area() - inter;
+        if union == 0 || self.width != other.width || self.height != other.height {
             0.0
         } else {
             inter as f32 / union as f32
@@ -195,16 +259,10 @@ impl Mask {
     /// Fraction of `self` that lies inside `other`.
     pub fn fraction_inside(&self, other: &Mask) -> f32 {
         let area = self.area();
-        if area == 0 || self.width != other.width || self.height != other.height {
+        if area == 0 {
             return 0.0;
         }
-        let inter: usize = self
-            .bits
-            .iter()
-            .zip(&other.bits)
-            .map(|(&a, &b)| usize::from(a & b))
-            .sum();
-        inter as f32 / area as f32
+        self.intersection(other) as f32 / area as f32
     }
 
     /// The inside pixel nearest to `p` (itself when inside); `None` when the mask is empty.
@@ -215,12 +273,15 @@ impl Mask {
         {
             return Some((x, y));
         }
-        let w = self.width as usize;
-        self.bits
-            .iter()
-            .enumerate()
-            .filter(|(_, b)| **b != 0)
-            .map(|(i, _)| ((i % w) as u32, (i / w) as u32))
+        let (x0, y0, _, y1) = self.span();
+        (y0..y1)
+            .flat_map(|y| {
+                self.row(y)
+                    .iter()
+                    .enumerate()
+                    .filter(|(_, b)| **b != 0)
+                    .map(move |(i, _)| ((x0 + i) as u32, y as u32))
+            })
             .min_by(|a, b| {
                 let d = |q: &(u32, u32)| {
                     let (dx, dy) = (q.0 as f32 + 0.5 - p.u, q.1 as f32 + 0.5 - p.v);

@@ -214,6 +214,10 @@ impl FeatureExtractor for HandcraftedFeatures {
         "handcrafted"
     }
 
+    fn patch_px(&self) -> u32 {
+        self.config.patch_px
+    }
+
     fn extract(&self, images: &[&RgbImage]) -> Result<Vec<FeatureMap>, PerceptionError> {
         images.iter().map(|img| self.extract_one(img)).collect()
     }

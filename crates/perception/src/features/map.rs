@@ -50,13 +50,28 @@ impl FeatureMap {
         let mut total = vec![0u32; self.grid_w * self.grid_h];
         let bits = mask.bits();
         let w = mask.width() as usize;
-        for y in 0..mask.height() as usize {
+        let Some(b) = mask.bbox() else {
+            return vec![0.0; self.grid_w * self.grid_h];
+        };
+        // Only cells the box touches can be covered; count their pixels fully.
+        let cell_range = |lo: u32, hi: u32, origin: f32, px: f32, limit: usize| {
+            let c0 = ((lo as f32 - origin) / px).floor().max(0.0) as usize;
+            let c1 = (((hi as f32 - origin) / px).ceil().max(0.0) as usize).min(limit);
+            let p0 = (origin + c0 as f32 * px).floor().max(0.0) as usize;
+            let p1 = (origin + c1 as f32 * px).ceil().max(0.0) as usize;
+            (p0, p1)
+        };
+        let (px0, px1) = cell_range(b.x0, b.x1, self.origin.0, self.cell_px.0, self.grid_w);
+        let (py0, py1) = cell_range(b.y0, b.y1, self.origin.1, self.cell_px.1, self.grid_h);
+        let px1 = px1.min(w);
+        for y in py0..py1.min(mask.height() as usize) {
             let gy = ((y as f32 + 0.5 - self.origin.1) / self.cell_px.1).floor();
             if gy < 0.0 || gy as usize >= self.grid_h {
                 continue;
             }
             let row = gy as usize * self.grid_w;
-            for (x, &b) in bits[y * w..(y + 1) * w].iter().enumerate() {
+            for (i, &b) in bits[y * w + px0.min(px1)..y * w + px1].iter().enumerate() {
+                let x = px0 + i;
                 let gx = ((x as f32 + 0.5 - self.origin.0) / self.cell_px.0).floor();
                 if gx < 0.0 || gx as usize >= self.grid_w {
                     continue;

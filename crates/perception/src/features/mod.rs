@@ -8,7 +8,10 @@ mod handcrafted;
 mod map;
 
 pub use handcrafted::{HandcraftedConfig, HandcraftedFeatures};
+mod region;
+
 pub use map::{FeatureMap, cosine};
+pub use region::extract_region;
 
 use image::RgbImage;
 use serde::{Deserialize, Serialize};
@@ -19,6 +22,10 @@ use crate::PerceptionError;
 pub trait FeatureExtractor: Send + Sync {
     /// Name for logs and errors, e.g. `handcrafted`.
     fn name(&self) -> &str;
+
+    /// Cell side in pixels of the image as the backend sees it (16 for ViT-L/16). Callers that
+    /// zoom into a region use it to pick the zoom.
+    fn patch_px(&self) -> u32;
 
     /// One feature map per image. Maps are in the input image's pixel coordinates (a backend that
     /// resizes to its input resolution scales `cell_px` accordingly).

@@ -26,7 +26,7 @@ pub struct GraphSegmenterConfig {
     pub thresholds: Vec<f32>,
     /// Segments smaller than this (working pixels) are merged into a neighbour. Default 20.
     pub min_segment_px: u32,
-    /// Candidates smaller than this fraction of the image are dropped. Default 0.0008.
+    /// Candidates smaller than this fraction of the image are dropped. Default 0.002.
     pub min_area_frac: f32,
     /// Candidates larger than this fraction of the image (table, wall, floor) are dropped.
     /// Default 0.25.
@@ -47,7 +47,7 @@ impl Default for GraphSegmenterConfig {
             sigma: 0.8,
             thresholds: vec![100.0, 300.0, 1000.0],
             min_segment_px: 20,
-            min_area_frac: 0.0008,
+            min_area_frac: 0.002,
             max_area_frac: 0.25,
             dedupe_iou: 0.85,
             prompt_crop_frac: 0.35,

@@ -1,0 +1,67 @@
+//! The perception config file: one YAML with a section per stage, shared by the nodes and the
+//! CLI (`--config FILE` / `CONFIG=FILE`). Every section and key is optional.
+//!
+//! ```yaml
+//! grounding:
+//!   features: { backend: handcrafted, patch_px: 8, scales: [0, 1, 2] }
+//!   segmenter: { backend: graph, thresholds: [100, 300, 1000] }
+//!   twin_margin: 0.05
+//! fixation: { max_velocity_px_s: 400, min_duration_s: 0.1 }
+//! ```
+
+use std::path::Path;
+
+use serde::{Deserialize, Serialize};
+
+use crate::PerceptionError;
+use crate::fixation::FixationConfig;
+use crate::grounding::GroundingConfig;
+
+/// All perception settings.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct PerceptionConfig {
+    pub grounding: GroundingConfig,
+    pub fixation: FixationConfig,
+}
+
+impl PerceptionConfig {
+    pub fn from_yaml_str(text: &str) -> Result<Self, PerceptionError> {
+        if text.trim().is_empty() {
+            return Ok(Self::default());
+        }
+        serde_yaml::from_str(text).map_err(|e| PerceptionError::Config(e.to_string()))
+    }
+
+    pub fn from_yaml_file(path: impl AsRef<Path>) -> Result<Self, PerceptionError> {
+        let path = path.as_ref();
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| PerceptionError::Config(format!("reading {}: {e}", path.display())))?;
+        Self::from_yaml_str(&text)
+            .map_err(|e| PerceptionError::Config(format!("{}: {e}", path.display())))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn partial_yaml_keeps_defaults_and_unknown_keys_fail() {
+        let c = PerceptionConfig::from_yaml_str("grounding: { twin_margin: 0.1 }").unwrap();
+        assert_eq!(c.grounding.twin_margin, 0.1);
+        assert_eq!(c.grounding.fine_radius, 1);
+        let c = PerceptionConfig::from_yaml_str(
+            "grounding: { features: { backend: handcrafted, patch_px: 4 } }",
+        )
+        .unwrap();
+        assert!(
+            matches!(c.grounding.features, crate::features::FeaturesConfig::Handcrafted(ref h) if h.patch_px == 4)
+        );
+        let err = PerceptionConfig::from_yaml_str("grounding: { twin_margn: 0.1 }").unwrap_err();
+        assert!(err.to_string().contains("twin_margn"), "{err}");
+        assert!(
+            PerceptionConfig::from_yaml_str("grounding: { features: { backend: dino } }").is_err()
+        );
+    }
+}

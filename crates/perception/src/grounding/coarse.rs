@@ -1,0 +1,125 @@
+//! Coarse matching: ego reference masks at the gaze vs robot candidates, by masked mean feature.
+
+use gaze2act_messages::{PixelBox, PixelPoint};
+use image::RgbImage;
+
+use super::{Grounder, GroundingConfig, RobotView, same_object};
+use crate::features::{cosine, extract_region};
+use crate::{Mask, PerceptionError};
+
+/// Most reference granularities compared (finest first).
+const MAX_REFERENCES: usize = 3;
+
+/// One ego reference mask `M_ref` and its feature.
+#[derive(Debug, Clone)]
+pub(crate) struct Reference {
+    pub mask: Mask,
+    /// The ego region (mask box plus context) its features were computed on.
+    pub region: PixelBox,
+    pub feature: Vec<f32>,
+}
+
+/// The coarse decision.
+#[derive(Debug, Clone)]
+pub(crate) struct Choice {
+    /// Index of the chosen candidate.
+    pub best: usize,
+    /// Per candidate: best cosine over the references, and which reference gave it.
+    pub scores: Vec<f32>,
+    pub ref_of: Vec<usize>,
+    /// Best score minus the best non-overlapping runner-up's.
+    pub margin: f32,
+    /// Look-alikes: the best and every other distinct object within `twin_margin` of it.
+    pub look_alikes: Vec<usize>,
+}
+
+/// Reference masks at the gaze point with their mean features, finest first.
+pub(crate) fn references(
+    g: &Grounder,
+    ego: &RgbImage,
+    gaze: PixelPoint,
+) -> Result<Vec<Reference>, PerceptionError> {
+    let masks = g.segmenter().at_point(ego, gaze)?;
+    let patch = g.features().patch_px() as f32;
+    let mut out = Vec::new();
+    for mask in masks.into_iter().take(MAX_REFERENCES) {
+        let Some(b) = mask.bbox() else { continue };
+        let region = grow(b, 0.5, ego.width(), ego.height());
+        let side = b.width().max(b.height()).max(1) as f32;
+        let zoom = (g.config().ego_cells_across * patch / side).clamp(0.25, 8.0);
+        let map = extract_region(g.features(), ego, region, zoom)?;
+        if let Some(feature) = map.masked_mean(&mask, g.config().min_cell_coverage) {
+            out.push(Reference {
+                mask,
+                region,
+                feature,
+            });
+        }
+    }
+    if out.is_empty() {
+        return Err(PerceptionError::Invalid {
+            what: "ego image",
+            reason: format!(
+                "no segment at the gaze point ({:.1}, {:.1}) (the point is on a region too large or too small to be an object)",
+                gaze.u, gaze.v
+            ),
+        });
+    }
+    Ok(out)
+}
+
+/// Scores every candidate against the references and picks the best.
+pub(crate) fn choose(config: &GroundingConfig, refs: &[Reference], view: &RobotView) -> Choice {
+    let mut scores = Vec::with_capacity(view.candidates.len());
+    let mut ref_of = Vec::with_capacity(view.candidates.len());
+    for c in &view.candidates {
+        let (r, s) = refs
+            .iter()
+            .enumerate()
+            .map(|(i, r)| (i, cosine(&r.feature, &c.feature)))
+            .fold((0, f32::NEG_INFINITY), |a, b| if b.1 > a.1 { b } else { a });
+        scores.push(s);
+        ref_of.push(r);
+    }
+    let mut order: Vec<usize> = (0..scores.len()).collect();
+    order.sort_by(|&a, &b| scores[b].total_cmp(&scores[a]));
+    let best = order[0];
+    let distinct = |i: usize, chosen: &[usize]| {
+        chosen.iter().all(|&j| {
+            !same_object(
+                &view.candidates[i].mask,
+                &view.candidates[j].mask,
+                config.same_object_iou,
+            )
+        })
+    };
+    let runner_up = order[1..].iter().copied().find(|&i| distinct(i, &[best]));
+    let margin = runner_up.map_or(1.0, |r| scores[best] - scores[r]);
+    let mut look_alikes = vec![best];
+    for &i in &order[1..] {
+        if scores[best] - scores[i] > config.twin_margin {
+            break;
+        }
+        if distinct(i, &look_alikes) {
+            look_alikes.push(i);
+        }
+    }
+    Choice {
+        best,
+        scores,
+        ref_of,
+        margin,
+        look_alikes,
+    }
+}
+
+/// `b` grown by `frac` of its longer side on every side, clamped to the image.
+pub(crate) fn grow(b: PixelBox, frac: f32, width: u32, height: u32) -> PixelBox {
+    let pad = (b.width().max(b.height()) as f32 * frac).ceil() as u32;
+    PixelBox {
+        x0: b.x0.saturating_sub(pad),
+        y0: b.y0.saturating_sub(pad),
+        x1: (b.x1 + pad).min(width),
+        y1: (b.y1 + pad).min(height),
+    }
+}

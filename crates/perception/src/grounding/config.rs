@@ -1,0 +1,101 @@
+//! Grounding settings (`grounding:` in the perception config). Every key has a default.
+
+use serde::{Deserialize, Serialize};
+
+use crate::features::FeaturesConfig;
+use crate::segment::SegmenterConfig;
+
+/// How ego gaze is grounded in the robot view.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct GroundingConfig {
+    /// Dense feature backend φ.
+    pub features: FeaturesConfig,
+    /// Segmentation backend (point prompt on the ego image, automatic on the robot image).
+    pub segmenter: SegmenterConfig,
+    /// The ego reference region is zoomed so the reference mask spans about this many feature
+    /// cells across (objects far from the wearer are small in a 110° view). Default 10.
+    pub ego_cells_across: f32,
+    /// Cells less covered than this by a mask don't count toward its mean feature. Default 0.5.
+    pub min_cell_coverage: f32,
+    /// Fine matching neighbourhood radius R: the ego reference is the mean of (2R+1)² cells
+    /// around the gaze cell. Default 1.
+    pub fine_radius: u32,
+    /// Refine the fine match to pixel precision by zero-mean normalised cross-correlation of the
+    /// image patch around the gaze (only accepted where the views look alike). Default true.
+    pub refine_pixels: bool,
+    /// Minimum ZNCC for the pixel refinement to be accepted. Default 0.6.
+    pub refine_min_zncc: f32,
+    /// Best cosine below this → ambiguous (nothing in the robot view looks like the gazed
+    /// object). Default 0.5.
+    pub min_score: f32,
+    /// Margin to the runner-up below this → ambiguous, unless the layout breaks the tie.
+    /// Default 0.02.
+    pub ambiguous_margin: f32,
+    /// Candidates within this margin of the best are look-alikes: the layout decides among them.
+    /// Default 0.05.
+    pub twin_margin: f32,
+    /// Candidates overlapping the winner by IoU above this (or lying mostly inside each other)
+    /// are the same object at another granularity, not runners-up. Default 0.3.
+    pub same_object_iou: f32,
+    /// The scene-layout tie-break for look-alikes.
+    pub layout: LayoutConfig,
+}
+
+impl Default for GroundingConfig {
+    fn default() -> Self {
+        Self {
+            features: FeaturesConfig::default(),
+            segmenter: SegmenterConfig::default(),
+            ego_cells_across: 10.0,
+            min_cell_coverage: 0.5,
+            fine_radius: 1,
+            refine_pixels: true,
+            refine_min_zncc: 0.6,
+            min_score: 0.5,
+            ambiguous_margin: 0.02,
+            twin_margin: 0.05,
+            same_object_iou: 0.3,
+            layout: LayoutConfig::default(),
+        }
+    }
+}
+
+/// The layout tie-break: objects matched confidently between the views (anchors) fix a
+/// view-to-view transform; the look-alike nearest to where it sends the gazed object wins.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct LayoutConfig {
+    /// Turn the tie-break off (look-alikes are then reported ambiguous). Default true.
+    pub enabled: bool,
+    /// An anchor's match needs at least this cosine. Default 0.8.
+    pub anchor_min_score: f32,
+    /// … and this margin to its own runner-up. Default 0.04.
+    pub anchor_margin: f32,
+    /// Fewest anchors that agree (inliers) to trust the transform. Default 3.
+    pub min_anchors: usize,
+    /// RANSAC inlier distance as a fraction of the robot image diagonal. Default 0.06.
+    pub inlier_frac: f32,
+    /// RANSAC iterations. Default 300.
+    pub ransac_iterations: usize,
+    /// The winner must be this much closer to the predicted position than the runner-up
+    /// (distance ratio). Default 0.6.
+    pub decisive_ratio: f32,
+    /// … and within this fraction of the robot image diagonal of it. Default 0.2.
+    pub max_error_frac: f32,
+}
+
+impl Default for LayoutConfig {
+    fn default() -> Self {
+        Self {
+            enabled: true,
+            anchor_min_score: 0.8,
+            anchor_margin: 0.04,
+            min_anchors: 3,
+            inlier_frac: 0.06,
+            ransac_iterations: 300,
+            decisive_ratio: 0.6,
+            max_error_frac: 0.2,
+        }
+    }
+}

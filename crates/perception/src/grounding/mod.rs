@@ -1,0 +1,294 @@
+//! Cross-view gaze grounding (paper §3.2): from a gaze point in the ego image to a mask `m_t` and
+//! a point `p_t` in the robot image.
+//!
+//! 1. **Coarse**: point-prompted segmentation of the ego image at the gaze gives reference masks
+//!    (several granularities); automatic segmentation of the robot image gives candidates. Masked
+//!    mean features, cosine similarity, argmax → `m_t`, with its margin to the runner-up.
+//! 2. **Look-alikes**: when several candidates score within `twin_margin` of the best, the scene
+//!    layout decides ([`layout`]): objects matched confidently in both views fix a view-to-view
+//!    transform, and the look-alike nearest to where it sends the gazed object wins.
+//! 3. **Fine**: the mean feature of the (2R+1)² cells around the gaze cell, matched against the
+//!    robot cells inside `m_t` → `p_t`, refined to sub-cell and, where the views look alike,
+//!    pixel precision.
+
+mod coarse;
+mod config;
+mod fine;
+mod layout;
+
+pub use config::{GroundingConfig, LayoutConfig};
+pub use layout::TieBreak;
+
+use gaze2act_messages::{PixelBox, PixelPoint};
+use image::RgbImage;
+
+use crate::features::{FeatureExtractor, FeatureMap};
+use crate::segment::Segmenter;
+use crate::{Mask, PerceptionError};
+
+/// The grounding stage: backends plus settings.
+pub struct Grounder {
+    config: GroundingConfig,
+    features: Box<dyn FeatureExtractor>,
+    segmenter: Box<dyn Segmenter>,
+}
+
+/// A robot-view candidate with what matching needs of it.
+#[derive(Debug, Clone)]
+pub struct Candidate {
+    pub mask: Mask,
+    /// Masked mean feature.
+    pub feature: Vec<f32>,
+    pub centroid: PixelPoint,
+    pub area: usize,
+}
+
+/// A robot frame prepared for grounding: features and candidates, computed once per frame.
+#[derive(Debug, Clone)]
+pub struct RobotView {
+    pub width: u32,
+    pub height: u32,
+    pub features: FeatureMap,
+    pub candidates: Vec<Candidate>,
+}
+
+/// The grounded target in the robot view.
+#[derive(Debug, Clone)]
+pub struct Grounding {
+    /// `m_t`, sized like the robot image.
+    pub mask: Mask,
+    pub bbox: PixelBox,
+    /// `p_t` in robot-image pixels.
+    pub point: PixelPoint,
+    pub point_in_mask: bool,
+    /// Cosine similarity of the chosen candidate to the ego reference.
+    pub score: f32,
+    /// Score minus the best non-overlapping runner-up's (1 when there is none).
+    pub margin: f32,
+    /// No clear winner: the mask is a best guess and must not be acted on.
+    pub ambiguous: bool,
+    /// Why it is ambiguous, for the log.
+    pub reason: Option<String>,
+    /// How look-alikes were told apart, if they had to be.
+    pub tie_break: TieBreak,
+    /// The ego reference mask `M_ref`, sized like the ego image.
+    pub reference: Mask,
+    /// How many candidates the robot view offered.
+    pub candidates: usize,
+}
+
+impl Grounder {
+    pub fn new(config: GroundingConfig) -> Result<Self, PerceptionError> {
+        let check = |ok: bool, what: &str| {
+            if ok {
+                Ok(())
+            } else {
+                Err(PerceptionError::Config(format!("grounding: {what}")))
+            }
+        };
+        check(
+            config.ego_cells_across.is_finite() && config.ego_cells_across >= 2.0,
+            "ego_cells_across must be ≥ 2",
+        )?;
+        check(
+            (0.0..=1.0).contains(&config.min_cell_coverage),
+            "min_cell_coverage must be in [0, 1]",
+        )?;
+        check(config.fine_radius <= 8, "fine_radius must be ≤ 8")?;
+        check(
+            config.ambiguous_margin >= 0.0 && config.twin_margin >= config.ambiguous_margin,
+            "need 0 ≤ ambiguous_margin ≤ twin_margin",
+        )?;
+        let features = config.features.build()?;
+        let segmenter = config.segmenter.build()?;
+        Ok(Self {
+            config,
+            features,
+            segmenter,
+        })
+    }
+
+    pub fn config(&self) -> &GroundingConfig {
+        &self.config
+    }
+
+    /// Features and candidates of a robot frame (reusable for several gaze points).
+    pub fn prepare_robot(&self, robot: &RgbImage) -> Result<RobotView, PerceptionError> {
+        non_empty("robot", robot)?;
+        let started = std::time::Instant::now();
+        let features =
+            self.features
+                .extract(&[robot])?
+                .pop()
+                .ok_or_else(|| PerceptionError::Backend {
+                    backend: self.features.name().to_owned(),
+                    reason: "returned no feature map".into(),
+                })?;
+        let t_features = started.elapsed();
+        let candidates = self
+            .segmenter
+            .candidates(robot)?
+            .into_iter()
+            .filter_map(|mask| {
+                let feature = features.masked_mean(&mask, self.config.min_cell_coverage)?;
+                let centroid = mask.centroid()?;
+                let area = mask.area();
+                Some(Candidate {
+                    mask,
+                    feature,
+                    centroid,
+                    area,
+                })
+            })
+            .collect::<Vec<_>>();
+        tracing::debug!(
+            "robot view: features {:.1?}, {} candidates {:.1?}",
+            t_features,
+            candidates.len(),
+            started.elapsed() - t_features
+        );
+        Ok(RobotView {
+            width: robot.width(),
+            height: robot.height(),
+            features,
+            candidates,
+        })
+    }
+
+    /// Grounds `gaze` (ego pixels) in the robot image.
+    pub fn ground(
+        &self,
+        ego: &RgbImage,
+        gaze: PixelPoint,
+        robot: &RgbImage,
+    ) -> Result<Grounding, PerceptionError> {
+        let view = self.prepare_robot(robot)?;
+        self.ground_in(ego, gaze, robot, &view)
+    }
+
+    /// Grounds `gaze` in a robot frame already prepared with [`Self::prepare_robot`].
+    pub fn ground_in(
+        &self,
+        ego: &RgbImage,
+        gaze: PixelPoint,
+        robot: &RgbImage,
+        view: &RobotView,
+    ) -> Result<Grounding, PerceptionError> {
+        non_empty("ego", ego)?;
+        if robot.dimensions() != (view.width, view.height) {
+            return Err(PerceptionError::Invalid {
+                what: "robot view",
+                reason: format!(
+                    "prepared for {}×{} but the image is {}×{}",
+                    view.width,
+                    view.height,
+                    robot.width(),
+                    robot.height()
+                ),
+            });
+        }
+        if gaze.pixel_in(ego.width(), ego.height()).is_none() {
+            return Err(PerceptionError::GazeOutside {
+                u: gaze.u,
+                v: gaze.v,
+                width: ego.width(),
+                height: ego.height(),
+            });
+        }
+        if view.candidates.is_empty() {
+            return Err(PerceptionError::Invalid {
+                what: "robot image",
+                reason: "segmentation found no object-sized region".into(),
+            });
+        }
+        let started = std::time::Instant::now();
+        let references = coarse::references(self, ego, gaze)?;
+        let t_refs = started.elapsed();
+        let mut choice = coarse::choose(&self.config, &references, view);
+        let mut tie_break = TieBreak::NotNeeded;
+        let mut reason = None;
+        if choice.look_alikes.len() >= 2 {
+            tie_break = if self.config.layout.enabled {
+                layout::break_tie(
+                    self,
+                    ego,
+                    &references[choice.ref_of[choice.best]],
+                    view,
+                    &choice,
+                )
+            } else {
+                TieBreak::Failed("layout tie-break disabled".into())
+            };
+            if let TieBreak::Layout { chosen, .. } = &tie_break {
+                choice.best = *chosen;
+            }
+        }
+        let best = &view.candidates[choice.best];
+        let score = choice.scores[choice.best];
+        if score < self.config.min_score {
+            reason = Some(format!(
+                "best match scores {score:.3} < min_score {:.3}",
+                self.config.min_score
+            ));
+        } else if choice.margin < self.config.ambiguous_margin
+            && !matches!(tie_break, TieBreak::Layout { .. })
+        {
+            reason = Some(format!(
+                "margin {:.3} to the runner-up < ambiguous_margin {:.3} and the layout did not decide ({})",
+                choice.margin,
+                self.config.ambiguous_margin,
+                tie_break.describe()
+            ));
+        }
+        let reference = &references[choice.ref_of[choice.best]];
+        let t_coarse = started.elapsed();
+        let point = fine::locate(self, ego, gaze, reference, robot, view, best)?;
+        tracing::debug!(
+            "ego references {t_refs:.1?} ({}), coarse + tie-break {:.1?}, fine {:.1?}",
+            references.len(),
+            t_coarse - t_refs,
+            started.elapsed() - t_coarse
+        );
+        let bbox = best.mask.bbox().ok_or_else(|| PerceptionError::Invalid {
+            what: "candidate",
+            reason: "empty mask".into(),
+        })?;
+        Ok(Grounding {
+            point_in_mask: best.mask.contains_point(point),
+            mask: best.mask.clone(),
+            bbox,
+            point,
+            score,
+            margin: choice.margin,
+            ambiguous: reason.is_some(),
+            reason,
+            tie_break,
+            reference: reference.mask.clone(),
+            candidates: view.candidates.len(),
+        })
+    }
+
+    pub(crate) fn features(&self) -> &dyn FeatureExtractor {
+        self.features.as_ref()
+    }
+
+    pub(crate) fn segmenter(&self) -> &dyn Segmenter {
+        self.segmenter.as_ref()
+    }
+}
+
+fn non_empty(what: &'static str, image: &RgbImage) -> Result<(), PerceptionError> {
+    if image.width() == 0 || image.height() == 0 {
+        return Err(PerceptionError::EmptyImage {
+            what,
+            width: image.width(),
+            height: image.height(),
+        });
+    }
+    Ok(())
+}
+
+/// Whether two masks are the same object at different granularities.
+pub(crate) fn same_object(a: &Mask, b: &Mask, iou: f32) -> bool {
+    a.iou(b) > iou || a.fraction_inside(b) > 0.7 || b.fraction_inside(a) > 0.7
+}
