@@ -22,6 +22,16 @@ pub enum PerceptionError {
         width: u32,
         height: u32,
     },
+    #[error(
+        "slot {slot}: mask is {}×{} but the image is {}×{}; a prompt mask must have the size of \
+         the frame it is drawn on (use the mask computed for this frame, or resize it)",
+        mask.0, mask.1, image.0, image.1
+    )]
+    PromptMaskSize {
+        slot: u8,
+        mask: (u32, u32),
+        image: (u32, u32),
+    },
     #[error("{what}: {reason}")]
     Invalid { what: &'static str, reason: String },
     #[error("config: {0}")]

@@ -6,6 +6,11 @@
 
 mod error;
 mod mask;
+mod prompt;
 
 pub use error::PerceptionError;
 pub use mask::Mask;
+pub use prompt::{
+    ColourMap, ContourPlacement, HeatmapStatus, PromptConfig, PromptMode, RenderStats, SlotOutcome,
+    SlotPrompt, render_prompts,
+};

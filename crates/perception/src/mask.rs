@@ -64,7 +64,11 @@ impl Mask {
     }
 
     pub fn from_rle(rle: &RleMask) -> Self {
-        let bits = rle.to_bitmap().into_iter().map(|p| u8::from(p != 0)).collect();
+        let bits = rle
+            .to_bitmap()
+            .into_iter()
+            .map(|p| u8::from(p != 0))
+            .collect();
         Self {
             width: rle.width(),
             height: rle.height(),
@@ -205,7 +209,10 @@ impl Mask {
 
     /// The inside pixel nearest to `p` (itself when inside); `None` when the mask is empty.
     pub fn nearest_inside(&self, p: PixelPoint) -> Option<(u32, u32)> {
-        if let Some((x, y)) = p.pixel_in(self.width, self.height).filter(|&(x, y)| self.get(x, y)) {
+        if let Some((x, y)) = p
+            .pixel_in(self.width, self.height)
+            .filter(|&(x, y)| self.get(x, y))
+        {
             return Some((x, y));
         }
         let w = self.width as usize;
