@@ -5,8 +5,10 @@
 //! count as outside), the band is `{inside q : d_out(q) ≤ r_in} ∪ {outside q : d_in(q) ≤ r_out}`.
 //! Boundary pixels are the inside pixels with `d_out = 1` (an 8-neighbour outside).
 //!
-//! Membership is decided with window counts from a summed-area table over the mask's bounding box
-//! grown by the band, so the cost is a few lookups per pixel of that box and nothing elsewhere.
+//! Membership comes from an erosion (radius `r_in`) and a dilation (radius `r_out`) of the mask
+//! with square windows, computed separably with AND/OR over shifted row slices on a copy of the
+//! mask's bounding box grown by the band: a few vectorised byte operations per pixel of that box
+//! and nothing elsewhere.
 
 use gaze2act_messages::PixelBox;
 use image::RgbImage;
@@ -27,24 +29,34 @@ pub(crate) fn draw_contour(
     let dy0 = bbox.y0.saturating_sub(r_out);
     let dx1 = bbox.x1.saturating_add(r_out).min(w);
     let dy1 = bbox.y1.saturating_add(r_out).min(h);
-    let r = r_in.max(r_out) as i64;
-    let sat = WindowCounts::new(mask, bbox, (dx0, dy0, dx1, dy1), r);
-    let full_in = ((2 * r_in + 1) * (2 * r_in + 1)) as u32;
+    let (dw, dh) = ((dx1 - dx0) as usize, (dy1 - dy0) as usize);
+    // The drawing region grown by `pad` on every side, beyond-image cells outside.
+    let pad = r_in.max(r_out) as usize;
+    let padded = Padded::copy(mask, bbox, (dx0, dy0, dw, dh), pad);
+    // `eroded` is 1 where the whole (2r_in+1)² window is inside; `dilated` 1 where any of the
+    // (2r_out+1)² window is. Both cover exactly the drawing region.
+    let eroded = (r_in > 0).then(|| padded.window(r_in as usize, dw, dh, |a, b| *a &= b));
+    let dilated = (r_out > 0).then(|| padded.window(r_out as usize, dw, dh, |a, b| *a |= b));
 
-    let bits = mask.bits();
     let buf: &mut [u8] = image;
     let mut painted = 0;
-    for y in dy0..dy1 {
-        let row = y as usize * w as usize;
-        for x in dx0..dx1 {
-            let i = row + x as usize;
-            let on_band = if bits[i] != 0 {
-                r_in > 0 && sat.count(x, y, r_in) < full_in
-            } else {
-                r_out > 0 && sat.count(x, y, r_out) > 0
-            };
-            if on_band {
-                buf[3 * i..3 * i + 3].copy_from_slice(&colour);
+    let mut band = vec![0u8; dw];
+    for j in 0..dh {
+        let inside = &padded.row(j + pad)[pad..pad + dw];
+        // Without an erosion (dilation) the inside (outside) part of the band is empty: using
+        // the mask itself in its place makes that term zero.
+        let eroded = eroded.as_ref().map_or(inside, |e| &e[j * dw..(j + 1) * dw]);
+        let dilated = dilated
+            .as_ref()
+            .map_or(inside, |d| &d[j * dw..(j + 1) * dw]);
+        for (((b, &m), &e), &d) in band.iter_mut().zip(inside).zip(eroded).zip(dilated) {
+            *b = (m & (e ^ 1)) | ((m ^ 1) & d);
+        }
+        let start = 3 * ((dy0 as usize + j) * w as usize + dx0 as usize);
+        let pixels = buf[start..start + 3 * dw].chunks_exact_mut(3);
+        for (px, &on_band) in pixels.zip(&band) {
+            if on_band != 0 {
+                px.copy_from_slice(&colour);
                 painted += 1;
             }
         }
@@ -52,65 +64,76 @@ pub(crate) fn draw_contour(
     painted
 }
 
-/// Summed-area table of the mask over a window grown by `r` around the drawing region; cells
-/// beyond the image read as outside.
-struct WindowCounts {
-    /// Image coordinates of the table's first cell.
-    x0: i64,
-    y0: i64,
-    stride: usize,
-    table: Vec<u32>,
+/// A 0/1 copy of the mask over a region grown by `pad`, reading beyond the image as outside.
+struct Padded {
+    width: usize,
+    height: usize,
+    pad: usize,
+    cells: Vec<u8>,
 }
 
-impl WindowCounts {
-    fn new(
+impl Padded {
+    fn copy(
         mask: &Mask,
         bbox: PixelBox,
-        (dx0, dy0, dx1, dy1): (u32, u32, u32, u32),
-        r: i64,
+        (dx0, dy0, dw, dh): (u32, u32, usize, usize),
+        pad: usize,
     ) -> Self {
-        let (x0, y0) = (dx0 as i64 - r, dy0 as i64 - r);
-        let (sw, sh) = (
-            (dx1 - dx0) as usize + 2 * r as usize,
-            (dy1 - dy0) as usize + 2 * r as usize,
-        );
-        let stride = sw + 1;
-        let mut table = vec![0u32; stride * (sh + 1)];
-        let (w, bits) = (mask.width() as usize, mask.bits());
-        // Only the box holds inside pixels: copy its overlap with the table, row by row.
-        let (cx0, cx1) = (x0.max(bbox.x0 as i64), (x0 + sw as i64).min(bbox.x1 as i64));
-        for j in 0..sh {
-            let y = y0 + j as i64;
-            let (above, this) = table.split_at_mut((j + 1) * stride);
-            let above = &above[j * stride..];
-            let mut run = 0u32;
-            let inside_rows = y >= bbox.y0 as i64 && y < bbox.y1 as i64;
-            for i in 0..sw {
-                let x = x0 + i as i64;
-                if inside_rows && x >= cx0 && x < cx1 {
-                    run += u32::from(bits[y as usize * w + x as usize]);
-                }
-                this[i + 1] = above[i + 1] + run;
-            }
+        let (width, height) = (dw + 2 * pad, dh + 2 * pad);
+        let mut cells = vec![0u8; width * height];
+        let (x0, y0) = (dx0 as i64 - pad as i64, dy0 as i64 - pad as i64);
+        // Only the box holds inside pixels: copy its overlap with the region.
+        let cx0 = x0.max(bbox.x0 as i64);
+        let cx1 = (x0 + width as i64).min(bbox.x1 as i64);
+        let cy0 = y0.max(bbox.y0 as i64);
+        let cy1 = (y0 + height as i64).min(bbox.y1 as i64);
+        let (mw, bits) = (mask.width() as usize, mask.bits());
+        for y in cy0..cy1.max(cy0) {
+            let src = y as usize * mw;
+            let dst = (y - y0) as usize * width;
+            let n = (cx1 - cx0).max(0) as usize;
+            cells[dst + (cx0 - x0) as usize..][..n]
+                .copy_from_slice(&bits[src + cx0 as usize..][..n]);
         }
         Self {
-            x0,
-            y0,
-            stride,
-            table,
+            width,
+            height,
+            pad,
+            cells,
         }
     }
 
-    /// Inside pixels in the `(2r+1)²` window centred on image pixel `(x, y)`.
-    #[inline]
-    fn count(&self, x: u32, y: u32, r: u32) -> u32 {
-        let (i, j) = ((x as i64 - self.x0) as usize, (y as i64 - self.y0) as usize);
-        let r = r as usize;
-        let (a0, a1, b0, b1) = (i - r, i + r + 1, j - r, j + r + 1);
-        let t = &self.table;
-        t[b1 * self.stride + a1] + t[b0 * self.stride + a0]
-            - t[b0 * self.stride + a1]
-            - t[b1 * self.stride + a0]
+    fn row(&self, j: usize) -> &[u8] {
+        &self.cells[j * self.width..(j + 1) * self.width]
+    }
+
+    /// `op` folded over the `(2r+1)²` window around each cell of the inner `dw × dh` region
+    /// (`r ≤ pad`), row pass then column pass; row-major `dw × dh`.
+    fn window(&self, r: usize, dw: usize, dh: usize, op: impl Fn(&mut u8, u8) + Copy) -> Vec<u8> {
+        let off = self.pad - r;
+        // Rows pass over the rows the column pass needs: dh + 2r of them.
+        let rows = dh + 2 * r;
+        let mut horizontal = vec![0u8; rows * dw];
+        for (k, out) in horizontal.chunks_exact_mut(dw).enumerate() {
+            let src = &self.row(off + k)[off..off + dw + 2 * r];
+            out.copy_from_slice(&src[..dw]);
+            for shift in 1..=2 * r {
+                for (o, &v) in out.iter_mut().zip(&src[shift..shift + dw]) {
+                    op(o, v);
+                }
+            }
+        }
+        let mut result = horizontal[..dh * dw].to_vec();
+        for (j, out) in result.chunks_exact_mut(dw).enumerate() {
+            for shift in 1..=2 * r {
+                let src = &horizontal[(j + shift) * dw..(j + shift + 1) * dw];
+                for (o, &v) in out.iter_mut().zip(src) {
+                    op(o, v);
+                }
+            }
+        }
+        debug_assert!(self.height >= rows + 2 * off);
+        result
     }
 }
 

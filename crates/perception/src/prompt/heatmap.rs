@@ -37,6 +37,7 @@ pub(crate) fn draw_heatmap(
     let radius = cutoff_sigmas * sigma;
     let r2 = radius * radius;
     let inv_2s2 = 1.0 / (2.0 * sigma * sigma);
+    let alpha_q16 = alpha * 65536.0;
     // Columns and rows whose centres can be within the radius, clipped to the mask's box.
     let (cx0, cx1) = span_within(p.u, radius, bbox.x0, bbox.x1);
     let (ry0, ry1) = span_within(p.v, radius, bbox.y0, bbox.y1);
@@ -62,20 +63,26 @@ pub(crate) fn draw_heatmap(
         }
         let half = rem.sqrt();
         let (x0, x1) = span_within(p.u, half, cx0, cx1);
+        if x0 >= x1 {
+            continue;
+        }
         let gy = (-dy * dy * inv_2s2).exp();
-        let row = y as usize * w;
-        for x in x0..x1 {
-            let i = row + x as usize;
-            if bits[i] == 0 {
+        let (a, b) = (y as usize * w + x0 as usize, y as usize * w + x1 as usize);
+        let factors = &gx[(x0 - cx0) as usize..(x1 - cx0) as usize];
+        let pixels = buf[3 * a..3 * b].chunks_exact_mut(3);
+        for ((px, &inside), &fx) in pixels.zip(&bits[a..b]).zip(factors) {
+            if inside == 0 {
                 continue;
             }
-            let h = gx[(x - cx0) as usize] * gy;
+            let h = fx * gy;
+            // h ≤ 1, so the level is at most 255.
             let colour = lut[((h * 255.0 + 0.5) as usize).min(255)];
-            let wgt = alpha * h;
-            let px = &mut buf[3 * i..3 * i + 3];
+            // Blend weight α·h in 16-bit fixed point, v + w·(m − v) rounded; a convex combination
+            // of two bytes, so it stays within 0–255.
+            let wgt = (h * alpha_q16) as i32;
             for (c, &m) in px.iter_mut().zip(&colour) {
-                let v = *c as f32;
-                *c = (v + wgt * (m as f32 - v) + 0.5) as u8;
+                let v = i32::from(*c);
+                *c = (((v << 16) + (i32::from(m) - v) * wgt + (1 << 15)) >> 16) as u8;
             }
             visited += 1;
         }
@@ -140,7 +147,7 @@ mod tests {
     #[test]
     fn touches_only_mask_pixels_within_the_cutoff() {
         // An L-shaped mask so that the disc crosses its boundary.
-        let mask = Mask::from_fn(50, 50, |x, y| (x < 20 && y < 40) || (y >= 30 && y < 40));
+        let mask = Mask::from_fn(50, 50, |x, y| y < 40 && (x < 20 || y >= 30));
         let bg = [90, 91, 92];
         let mut img = RgbImage::from_pixel(50, 50, image::Rgb(bg));
         let p = PixelPoint::new(15.2, 33.7);

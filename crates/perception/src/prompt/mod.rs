@@ -22,7 +22,7 @@ mod heatmap;
 use gaze2act_messages::{PixelBox, PixelPoint};
 use image::RgbImage;
 
-pub use config::{ColourMap, ContourPlacement, MAX_THICKNESS_PX, PromptConfig, PromptMode};
+pub use config::{ColourMap, ContourPlacement, PromptConfig, PromptMode};
 
 use crate::{Mask, PerceptionError};
 
@@ -188,8 +188,8 @@ fn heatmap_status(prompt: &SlotPrompt<'_>) -> HeatmapStatus {
     }
 }
 
-/// The mask's tight box (exclusive max), or `None` when empty. Rows are tested with an OR
-/// reduction, which vectorises, before searching the few non-empty ones.
+/// The mask's tight box (exclusive max), or `None` when empty. Rows are searched 16 bytes at a
+/// time, which matters: this scan of the whole mask is most of a frame's cost.
 fn tight_box(mask: &Mask) -> Option<PixelBox> {
     let w = mask.width() as usize;
     if w == 0 {
@@ -198,11 +198,10 @@ fn tight_box(mask: &Mask) -> Option<PixelBox> {
     let (mut x0, mut x1) = (usize::MAX, 0);
     let (mut y0, mut y1) = (None, 0);
     for (y, row) in mask.bits().chunks_exact(w).enumerate() {
-        if row.iter().fold(0u8, |a, &b| a | b) == 0 {
+        let Some(first) = first_nonzero(row) else {
             continue;
-        }
-        let first = row.iter().position(|&b| b != 0).unwrap_or(0);
-        let last = row.iter().rposition(|&b| b != 0).unwrap_or(first);
+        };
+        let last = last_nonzero(row).unwrap_or(first);
         x0 = x0.min(first);
         x1 = x1.max(last + 1);
         y0.get_or_insert(y);
@@ -214,6 +213,38 @@ fn tight_box(mask: &Mask) -> Option<PixelBox> {
         x1: x1 as u32,
         y1: y1 as u32,
     })
+}
+
+const LANES: usize = 16;
+
+fn lanes_zero(chunk: &[u8]) -> bool {
+    let mut word = [0u8; LANES];
+    word.copy_from_slice(chunk);
+    u128::from_ne_bytes(word) == 0
+}
+
+fn first_nonzero(row: &[u8]) -> Option<usize> {
+    let chunks = row.chunks_exact(LANES);
+    let tail = chunks.remainder();
+    for (k, chunk) in chunks.enumerate() {
+        if !lanes_zero(chunk) {
+            return chunk.iter().position(|&b| b != 0).map(|i| k * LANES + i);
+        }
+    }
+    let start = row.len() - tail.len();
+    tail.iter().position(|&b| b != 0).map(|i| start + i)
+}
+
+fn last_nonzero(row: &[u8]) -> Option<usize> {
+    let chunks = row.rchunks_exact(LANES);
+    let head = chunks.remainder();
+    for (k, chunk) in chunks.enumerate() {
+        if !lanes_zero(chunk) {
+            let start = row.len() - (k + 1) * LANES;
+            return chunk.iter().rposition(|&b| b != 0).map(|i| start + i);
+        }
+    }
+    head.iter().rposition(|&b| b != 0)
 }
 
 #[cfg(test)]
