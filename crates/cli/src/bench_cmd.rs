@@ -30,10 +30,17 @@ enum Bench {
         #[arg(long, default_value_t = 5)]
         repeat: usize,
     },
+    /// Time of drawing the visual prompt onto one frame, in process; one JSON line on stdout
+    /// (`{"stage":"render","size":"640x480","iters":N,"median_ms":..,"p90_ms":..}`), the machine
+    /// on stderr.
+    ///
+    /// Example: gaze2act bench render --size 640x480 --iters 500 --mode contour+heatmap --save-case /tmp/render-case
+    Render(crate::bench_render::RenderBenchArgs),
 }
 
 pub fn run(args: BenchArgs) -> Result<()> {
     match args.bench {
+        Bench::Render(args) => crate::bench_render::run(args),
         Bench::Replay {
             frames,
             width,
@@ -86,7 +93,7 @@ pub fn run(args: BenchArgs) -> Result<()> {
     }
 }
 
-fn median(mut values: Vec<f64>) -> f64 {
+pub(crate) fn median(mut values: Vec<f64>) -> f64 {
     values.sort_by(f64::total_cmp);
     let n = values.len();
     if n == 0 {
@@ -100,7 +107,7 @@ fn median(mut values: Vec<f64>) -> f64 {
 }
 
 /// CPU model and core count, so that quoted numbers say where they came from.
-fn machine() -> String {
+pub(crate) fn machine() -> String {
     let model = std::fs::read_to_string("/proc/cpuinfo")
         .ok()
         .and_then(|s| {

@@ -3,9 +3,14 @@
 //! One verb per job, each with examples in its `--help`:
 //! - `gaze2act recording info|frames` — inspect MCAP recordings.
 //! - `gaze2act bench replay` — measure the record/replay path without dora.
+//! - `gaze2act render` — draw the visual prompt of a mask (and fixation) onto an image.
+//! - `gaze2act bench render` — time the prompt renderer on a synthetic frame.
 
 mod bench_cmd;
+mod bench_render;
+mod bench_timing;
 mod recording_cmd;
+mod render_cmd;
 
 use clap::{Parser, Subcommand};
 
@@ -26,6 +31,8 @@ enum Command {
     Recording(recording_cmd::RecordingArgs),
     /// Benchmarks of the offline-measurable paths; prints medians and the machine.
     Bench(bench_cmd::BenchArgs),
+    /// Draw the visual prompt (contour, heatmap) of a mask and fixation onto an image file.
+    Render(render_cmd::RenderArgs),
 }
 
 fn main() -> std::process::ExitCode {
@@ -38,6 +45,7 @@ fn main() -> std::process::ExitCode {
     let result = match Cli::parse().command {
         Command::Recording(args) => recording_cmd::run(args),
         Command::Bench(args) => bench_cmd::run(args),
+        Command::Render(args) => render_cmd::run(args),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,
