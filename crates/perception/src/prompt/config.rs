@@ -172,14 +172,14 @@ impl PromptConfig {
     /// Parses and validates a YAML document.
     pub fn from_yaml(text: &str) -> Result<Self, PerceptionError> {
         let config: PromptConfig = serde_yaml::from_str(text)
-            .map_err(|e| PerceptionError::Config(format!("prompt config: {e}")))?;
+            .map_err(|e| PerceptionError::Config(format!("prompt: {e}")))?;
         config.validate()?;
         Ok(config)
     }
 
     /// Checks the ranges documented on each field.
     pub fn validate(&self) -> Result<(), PerceptionError> {
-        let bad = |reason: String| Err(PerceptionError::Config(format!("prompt config: {reason}")));
+        let bad = |reason: String| Err(PerceptionError::Config(format!("prompt: {reason}")));
         if !(1..=MAX_THICKNESS_PX).contains(&self.thickness_px) {
             return bad(format!(
                 "thickness_px is {}, must be 1–{MAX_THICKNESS_PX}",
