@@ -4,10 +4,15 @@
 //! - `gaze2act recording info|frames` — inspect MCAP recordings.
 //! - `gaze2act ground` — ground a gaze point in the robot view (one case or a batch).
 //! - `gaze2act bench replay` — measure the record/replay path without dora.
+//! - `gaze2act render` — draw the visual prompt of a mask (and fixation) onto an image.
+//! - `gaze2act bench render` — time the prompt renderer on a synthetic frame.
 
 mod bench_cmd;
+mod bench_render;
+mod bench_timing;
 mod ground_cmd;
 mod recording_cmd;
+mod render_cmd;
 
 use clap::{Parser, Subcommand};
 
@@ -30,6 +35,8 @@ enum Command {
     Ground(ground_cmd::GroundArgs),
     /// Benchmarks of the offline-measurable paths; prints medians and the machine.
     Bench(bench_cmd::BenchArgs),
+    /// Draw the visual prompt (contour, heatmap) of a mask and fixation onto an image file.
+    Render(render_cmd::RenderArgs),
 }
 
 fn main() -> std::process::ExitCode {
@@ -43,6 +50,7 @@ fn main() -> std::process::ExitCode {
         Command::Recording(args) => recording_cmd::run(args),
         Command::Bench(args) => bench_cmd::run(args),
         Command::Ground(args) => ground_cmd::run(args),
+        Command::Render(args) => render_cmd::run(args),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,

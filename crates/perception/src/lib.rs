@@ -15,9 +15,14 @@ pub mod features;
 pub mod fixation;
 pub mod grounding;
 mod mask;
+mod prompt;
 pub mod segment;
 
 pub use config::PerceptionConfig;
 pub use error::PerceptionError;
 pub use grounding::{Grounder, Grounding, GroundingConfig};
 pub use mask::Mask;
+pub use prompt::{
+    ColourMap, ContourPlacement, HeatmapStatus, PromptConfig, PromptMode, RenderStats, SlotOutcome,
+    SlotPrompt, render_prompts,
+};
