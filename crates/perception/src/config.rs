@@ -7,6 +7,7 @@
 //!   segmenter: { backend: graph, thresholds: [100, 300, 1000] }
 //!   twin_margin: 0.05
 //! fixation: { max_velocity_px_s: 400, min_duration_s: 0.1 }
+//! prompt: { mode: contour+heatmap, thickness_px: 3, sigma_px: 12 }
 //! ```
 
 use std::path::Path;
@@ -16,6 +17,7 @@ use serde::{Deserialize, Serialize};
 use crate::PerceptionError;
 use crate::fixation::FixationConfig;
 use crate::grounding::GroundingConfig;
+use crate::prompt::PromptConfig;
 
 /// All perception settings.
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
@@ -23,6 +25,7 @@ use crate::grounding::GroundingConfig;
 pub struct PerceptionConfig {
     pub grounding: GroundingConfig,
     pub fixation: FixationConfig,
+    pub prompt: PromptConfig,
 }
 
 impl PerceptionConfig {
@@ -39,6 +42,11 @@ impl PerceptionConfig {
             .map_err(|e| PerceptionError::Config(format!("reading {}: {e}", path.display())))?;
         Self::from_yaml_str(&text)
             .map_err(|e| PerceptionError::Config(format!("{}: {e}", path.display())))
+    }
+
+    /// Checks the values serde cannot (ranges, combinations).
+    pub fn validate(&self) -> Result<(), PerceptionError> {
+        self.prompt.validate()
     }
 }
 
