@@ -54,7 +54,7 @@ command -v dora >/dev/null || { echo "dora CLI missing after install (expected i
 log "building the workspace (release; target dir $CARGO_TARGET_DIR)"
 cargo build --release --workspace --bins --quiet
 mkdir -p bin
-for b in gaze2act recorder replayer sim-scene; do
+for b in gaze2act recorder replayer sim-scene grounding mask-tracker prompt-renderer; do
   ln -sf "$CARGO_TARGET_DIR/release/$b" "bin/$b"
 done
 log "ready: binaries in bin/, dora $(dora --version 2>/dev/null | head -1)"

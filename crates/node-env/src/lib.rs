@@ -1,5 +1,8 @@
 //! Startup helpers shared by the gaze2act dora nodes, so that every node logs the same way and
 //! reads its `env:` settings from the dataflow YAML with the same spellings and error messages.
+//! [`events::next_in_arrival_order`] reads dora events without the scheduler's reordering.
+
+pub mod events;
 
 use std::fmt::Display;
 use std::str::FromStr;
