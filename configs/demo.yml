@@ -1,10 +1,19 @@
 # The main job on its embedded default (./scripts/demo.sh): replay the shipped recording in place
-# of the live sources and record everything that comes out to out/demo-output.mcap.
+# of the live sources, run the perception stages on it and record everything to
+# out/demo-output.mcap.
+#
+#  replayer ──ego_image, gaze, robot_image, trigger──> grounding ──targets──> mask-tracker
+#     │                                                                          │ tracked_targets
+#     └──robot_image──────────────────────────────────────────────────> prompt-renderer
+#                                                                                │ prompted_image
+#  recorder <── the replayed topics (with the ground truth), targets, tracked_targets, prompted_image
 #
 # The replayer stands in for aria-capture (ego_image, gaze), realsense-capture (robot_image) and
-# voice-trigger (trigger); the processing stages (grounding, mask-tracker, prompt-renderer,
-# policy) are inserted between it and the recorder as they land. Paths are relative to this
-# file's folder, which dora makes the nodes' working directory.
+# voice-trigger (trigger). The mask-tracker listens to `trigger` too, so the frames after a
+# trigger wait for its grounding and every frame is tracked at any replay SPEED. Perception
+# settings: configs/perception.yml (swap `prompt: { mode: contour }` for `contour+heatmap` there,
+# or set MODE below). Paths are relative to this file's folder, which dora makes the nodes'
+# working directory. Queues are lossless (backpressure) so that the recording is complete.
 nodes:
   - id: replayer
     path: ../bin/replayer
@@ -13,14 +22,48 @@ nodes:
       FILE: ../recordings/demo.mcap
       SPEED: "1.0"
 
+  - id: grounding
+    path: ../bin/grounding
+    inputs:
+      ego_image: { source: replayer/ego_image, queue_size: 1000, queue_policy: backpressure }
+      gaze: { source: replayer/gaze, queue_size: 1000, queue_policy: backpressure }
+      robot_image: { source: replayer/robot_image, queue_size: 1000, queue_policy: backpressure }
+      trigger: { source: replayer/trigger, queue_size: 100, queue_policy: backpressure }
+    outputs: [targets]
+    env:
+      CONFIG: perception.yml
+
+  - id: mask-tracker
+    path: ../bin/mask-tracker
+    inputs:
+      robot_image: { source: replayer/robot_image, queue_size: 1000, queue_policy: backpressure }
+      targets: { source: grounding/targets, queue_size: 100, queue_policy: backpressure }
+      trigger: { source: replayer/trigger, queue_size: 100, queue_policy: backpressure }
+    outputs: [tracked_targets]
+    env:
+      CONFIG: perception.yml
+
+  - id: prompt-renderer
+    path: ../bin/prompt-renderer
+    inputs:
+      robot_image: { source: replayer/robot_image, queue_size: 1000, queue_policy: backpressure }
+      targets: { source: mask-tracker/tracked_targets, queue_size: 1000, queue_policy: backpressure }
+    outputs: [prompted_image]
+    env:
+      CONFIG: perception.yml
+      FRAME_BUFFER: "300"      # the tracker may be this many frames behind the camera
+
   - id: recorder
     path: ../bin/recorder
     inputs:
-      ego_image: { source: replayer/ego_image, queue_size: 100, queue_policy: backpressure }
-      gaze: { source: replayer/gaze, queue_size: 100, queue_policy: backpressure }
-      robot_image: { source: replayer/robot_image, queue_size: 100, queue_policy: backpressure }
+      ego_image: { source: replayer/ego_image, queue_size: 1000, queue_policy: backpressure }
+      gaze: { source: replayer/gaze, queue_size: 1000, queue_policy: backpressure }
+      robot_image: { source: replayer/robot_image, queue_size: 1000, queue_policy: backpressure }
       trigger: { source: replayer/trigger, queue_size: 100, queue_policy: backpressure }
-      gt_robot_masks: { source: replayer/gt_robot_masks, queue_size: 100, queue_policy: backpressure }
-      gt_ego_masks: { source: replayer/gt_ego_masks, queue_size: 100, queue_policy: backpressure }
+      gt_robot_masks: { source: replayer/gt_robot_masks, queue_size: 1000, queue_policy: backpressure }
+      gt_ego_masks: { source: replayer/gt_ego_masks, queue_size: 1000, queue_policy: backpressure }
+      targets: { source: grounding/targets, queue_size: 100, queue_policy: backpressure }
+      tracked_targets: { source: mask-tracker/tracked_targets, queue_size: 1000, queue_policy: backpressure }
+      prompted_image: { source: prompt-renderer/prompted_image, queue_size: 1000, queue_policy: backpressure }
     env:
       OUTPUT: ../out/demo-output.mcap

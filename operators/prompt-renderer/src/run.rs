@@ -93,7 +93,7 @@ pub fn run(mut node: DoraNode, mut events: EventStream, config: &NodeConfig) -> 
         };
         for (slot, size) in &rendered.wrong_size {
             let n = wrong_size.entry(*slot).or_default();
-            if *n % 100 == 0 {
+            if n.is_multiple_of(100) {
                 tracing::warn!(
                     slot,
                     mask = ?size,
