@@ -8,6 +8,7 @@
 //!   twin_margin: 0.05
 //! fixation: { max_velocity_px_s: 400, min_duration_s: 0.1 }
 //! prompt: { mode: contour+heatmap, thickness_px: 3, sigma_px: 12 }
+//! tracker: { search_radius_px: 24, hold_s: 1.0 }
 //! ```
 
 use std::path::Path;
@@ -18,6 +19,7 @@ use crate::PerceptionError;
 use crate::fixation::FixationConfig;
 use crate::grounding::GroundingConfig;
 use crate::prompt::PromptConfig;
+use crate::tracker::TrackerConfig;
 
 /// All perception settings.
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
@@ -26,6 +28,7 @@ pub struct PerceptionConfig {
     pub grounding: GroundingConfig,
     pub fixation: FixationConfig,
     pub prompt: PromptConfig,
+    pub tracker: TrackerConfig,
 }
 
 impl PerceptionConfig {
@@ -46,7 +49,8 @@ impl PerceptionConfig {
 
     /// Checks the values serde cannot (ranges, combinations).
     pub fn validate(&self) -> Result<(), PerceptionError> {
-        self.prompt.validate()
+        self.prompt.validate()?;
+        self.tracker.validate()
     }
 }
 

@@ -7,6 +7,8 @@
 //! - [`features`]: dense patch features φ behind the [`features::FeatureExtractor`] trait.
 //! - [`segment`]: point-prompt and automatic segmentation behind [`segment::Segmenter`].
 //! - [`grounding`]: coarse (mask) and fine (point) matching, look-alike tie-break → [`Grounding`].
+//! - [`MaskTracker`]: follows each slot's mask and `p_t` through robot frames, holding it
+//!   through brief occlusion.
 //! - [`fixation`]: the fixation held at a trigger, from recent gaze samples.
 
 mod config;
@@ -17,6 +19,7 @@ pub mod grounding;
 mod mask;
 mod prompt;
 pub mod segment;
+mod tracker;
 
 pub use config::PerceptionConfig;
 pub use error::PerceptionError;
@@ -26,3 +29,4 @@ pub use prompt::{
     ColourMap, ContourPlacement, HeatmapStatus, PromptConfig, PromptMode, RenderStats, SlotOutcome,
     SlotPrompt, render_prompts,
 };
+pub use tracker::{MaskTracker, TrackedTarget, TrackerConfig};
