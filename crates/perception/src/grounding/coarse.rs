@@ -8,7 +8,7 @@ use crate::features::{cosine, extract_region};
 use crate::{Mask, PerceptionError};
 
 /// Most reference granularities compared (finest first).
-const MAX_REFERENCES: usize = 3;
+const MAX_REFERENCES: usize = 4;
 
 /// One ego reference mask `M_ref` and its feature.
 #[derive(Debug, Clone)]
@@ -69,10 +69,21 @@ pub(crate) fn references(
 }
 
 /// Scores every candidate against the references and picks the best.
-pub(crate) fn choose(config: &GroundingConfig, refs: &[Reference], view: &RobotView) -> Choice {
+/// Only candidates marked in `allowed` compete.
+pub(crate) fn choose(
+    config: &GroundingConfig,
+    refs: &[Reference],
+    view: &RobotView,
+    allowed: &[bool],
+) -> Choice {
     let mut scores = Vec::with_capacity(view.candidates.len());
     let mut ref_of = Vec::with_capacity(view.candidates.len());
-    for c in &view.candidates {
+    for (c, &ok) in view.candidates.iter().zip(allowed) {
+        if !ok {
+            scores.push(f32::NEG_INFINITY);
+            ref_of.push(0);
+            continue;
+        }
         let (r, s) = refs
             .iter()
             .enumerate()
@@ -93,11 +104,15 @@ pub(crate) fn choose(config: &GroundingConfig, refs: &[Reference], view: &RobotV
             )
         })
     };
-    let runner_up = order[1..].iter().copied().find(|&i| distinct(i, &[best]));
+    let runner_up = order[1..]
+        .iter()
+        .copied()
+        .filter(|&i| scores[i].is_finite())
+        .find(|&i| distinct(i, &[best]));
     let margin = runner_up.map_or(1.0, |r| scores[best] - scores[r]);
     let mut look_alikes = vec![best];
     for &i in &order[1..] {
-        if scores[best] - scores[i] > config.twin_margin {
+        if !(scores[best] - scores[i] <= config.twin_margin) {
             break;
         }
         if distinct(i, &look_alikes) {

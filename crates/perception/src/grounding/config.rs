@@ -24,8 +24,18 @@ pub struct GroundingConfig {
     /// Refine the fine match to pixel precision by zero-mean normalised cross-correlation of the
     /// image patch around the gaze (only accepted where the views look alike). Default true.
     pub refine_pixels: bool,
-    /// Minimum ZNCC for the pixel refinement to be accepted. Default 0.6.
+    /// Minimum ZNCC for the pixel refinement (and the patch tie-break) to be accepted.
+    /// Default 0.7.
     pub refine_min_zncc: f32,
+    /// A gaze patch found anywhere in the robot image with at least this ZNCC, and unique
+    /// (the next peak `pin_distinct` lower), restricts the candidates to those containing it.
+    /// Default 0.7.
+    pub pin_min_zncc: f32,
+    /// See `pin_min_zncc`. Default 0.05.
+    pub pin_distinct: f32,
+    /// The patch tie-break decides between look-alikes when the best one's ZNCC beats the
+    /// runner-up's by this much. Default 0.15.
+    pub patch_decisive: f32,
     /// Best cosine below this → ambiguous (nothing in the robot view looks like the gazed
     /// object). Default 0.5.
     pub min_score: f32,
@@ -51,7 +61,10 @@ impl Default for GroundingConfig {
             min_cell_coverage: 0.5,
             fine_radius: 1,
             refine_pixels: true,
-            refine_min_zncc: 0.6,
+            refine_min_zncc: 0.7,
+            patch_decisive: 0.15,
+            pin_min_zncc: 0.7,
+            pin_distinct: 0.05,
             min_score: 0.5,
             ambiguous_margin: 0.02,
             twin_margin: 0.05,
@@ -68,10 +81,16 @@ impl Default for GroundingConfig {
 pub struct LayoutConfig {
     /// Turn the tie-break off (look-alikes are then reported ambiguous). Default true.
     pub enabled: bool,
+    /// Anchors are sought in an ego window this many times the gazed object's size (at least
+    /// 128 px). Default 8.
+    pub context_sides: u32,
     /// An anchor's match needs at least this cosine. Default 0.8.
     pub anchor_min_score: f32,
     /// … and this margin to its own runner-up. Default 0.04.
     pub anchor_margin: f32,
+    /// An anchor's size may change between the views by at most this factor more (or less)
+    /// than the gazed object's did. Default 3.
+    pub max_scale_change: f32,
     /// Fewest anchors that agree (inliers) to trust the transform. Default 3.
     pub min_anchors: usize,
     /// RANSAC inlier distance as a fraction of the robot image diagonal. Default 0.06.
@@ -89,8 +108,10 @@ impl Default for LayoutConfig {
     fn default() -> Self {
         Self {
             enabled: true,
+            context_sides: 8,
             anchor_min_score: 0.8,
             anchor_margin: 0.04,
+            max_scale_change: 3.0,
             min_anchors: 3,
             inlier_frac: 0.06,
             ransac_iterations: 300,

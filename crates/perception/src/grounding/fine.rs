@@ -3,7 +3,7 @@
 use gaze2act_messages::PixelPoint;
 use image::{GrayImage, RgbImage};
 
-use super::coarse::{Reference, grow};
+use super::coarse::Reference;
 use super::{Candidate, Grounder, RobotView};
 use crate::PerceptionError;
 use crate::features::extract_region;
@@ -15,7 +15,6 @@ pub(crate) fn locate(
     ego: &RgbImage,
     gaze: PixelPoint,
     reference: &Reference,
-    robot: &RgbImage,
     view: &RobotView,
     cand: &Candidate,
 ) -> Result<PixelPoint, PerceptionError> {
@@ -72,129 +71,182 @@ pub(crate) fn locate(
         }
     };
     let mut point = robot_map.cell_centre(bx as f32 + offset((1, 0)), by as f32 + offset((0, 1)));
-    if config.refine_pixels {
-        let radius = robot_map.cell_px.0.max(robot_map.cell_px.1);
-        if let Some(p) = refine_zncc(
-            ego,
-            gaze,
-            scale,
-            robot,
-            point,
-            radius,
-            config.refine_min_zncc,
-        ) {
-            point = p;
-        }
+    if config.refine_pixels
+        && let Some((p, _)) =
+            patch_match(ego, gaze, scale, view, &cand.mask, config.refine_min_zncc)
+    {
+        point = p;
     }
-    if !cand.mask.contains_point(point) {
-        if let Some((x, y)) = cand.mask.nearest_inside(point) {
-            point = PixelPoint::new(x as f32 + 0.5, y as f32 + 0.5);
-        }
+    if !cand.mask.contains_point(point)
+        && let Some((x, y)) = cand.mask.nearest_inside(point)
+    {
+        point = PixelPoint::new(x as f32 + 0.5, y as f32 + 0.5);
     }
     Ok(point)
 }
 
-/// Searches ±`radius` robot pixels around `around` for the patch that best matches (zero-mean
-/// normalised cross-correlation) the ego patch at the gaze, resampled by `scale`. Accepted only
-/// above `min_zncc`: across very different viewpoints the patches don't correlate and the
-/// feature match stands.
-fn refine_zncc(
+/// Half-side of the ZNCC template, robot pixels.
+const TEMPLATE_HALF: u32 = 8;
+
+/// Where inside `mask` the image patch at the gaze reappears: zero-mean normalised
+/// cross-correlation of the ego patch (resampled at scale 1 and at the object's `scale`) at
+/// every mask pixel. `None` below `min_zncc` — across very different viewpoints patches don't
+/// correlate and the feature match stands — or when the ego patch is flat.
+pub(crate) fn patch_match(
     ego: &RgbImage,
     gaze: PixelPoint,
     scale: f32,
-    robot: &RgbImage,
-    around: PixelPoint,
-    radius: f32,
+    view: &RobotView,
+    mask: &crate::Mask,
     min_zncc: f32,
-) -> Option<PixelPoint> {
-    let half = radius.ceil().max(4.0) as i64;
-    let side = (2 * half + 1) as u32;
-    // Template: ego pixels around the gaze covering `side` robot pixels.
-    let ego_half = (half as f32 + 0.5) / scale;
-    let region = gaze2act_messages::PixelBox {
-        x0: (gaze.u - ego_half).floor().max(0.0) as u32,
-        y0: (gaze.v - ego_half).floor().max(0.0) as u32,
-        x1: ((gaze.u + ego_half).ceil() as u32).min(ego.width()),
-        y1: ((gaze.v + ego_half).ceil() as u32).min(ego.height()),
-    };
-    let expected = (2.0 * ego_half).ceil() as u32;
-    if region.width() + 1 < expected || region.height() + 1 < expected {
-        return None; // too close to the ego border for a full template
+) -> Option<(PixelPoint, f32)> {
+    let mut scales = vec![1.0];
+    if (scale - 1.0).abs() > 0.15 && scale.is_finite() && scale > 0.0 {
+        scales.push(scale);
     }
-    let crop =
-        image::imageops::crop_imm(ego, region.x0, region.y0, region.width(), region.height())
-            .to_image();
-    let gray = image::imageops::grayscale(&crop);
-    let template =
-        image::imageops::resize(&gray, side, side, image::imageops::FilterType::Triangle);
-    let robot_gray = image::imageops::grayscale(robot);
-    let window = grow(
-        gaze2act_messages::PixelBox {
-            x0: around.u.max(0.0) as u32,
-            y0: around.v.max(0.0) as u32,
-            x1: around.u.max(0.0) as u32 + 1,
-            y1: around.v.max(0.0) as u32 + 1,
-        },
-        0.0,
-        robot.width(),
-        robot.height(),
-    );
-    let (best, score) = zncc_search(
-        &template,
-        &robot_gray,
-        (window.x0 as i64, window.y0 as i64),
-        half,
-    )?;
-    (score >= min_zncc).then(|| PixelPoint::new(best.0 as f32 + 0.5, best.1 as f32 + 0.5))
+    let bbox = mask.bbox()?;
+    let mut best: Option<(PixelPoint, f32)> = None;
+    for s in scales {
+        let Some(template) = ego_template(ego, gaze, s) else {
+            continue;
+        };
+        let Some(((x, y), z)) = zncc_search(&template, &view.gray, bbox, Some(mask)) else {
+            continue;
+        };
+        if best.is_none_or(|(_, b)| z > b) {
+            best = Some((PixelPoint::new(x as f32 + 0.5, y as f32 + 0.5), z));
+        }
+    }
+    best.filter(|&(_, z)| z >= min_zncc)
 }
 
-/// Best ZNCC of `template` (odd side) centred at pixels within ±`radius` of `centre`.
+/// The gaze patch found anywhere in the robot image at scale 1, when the match is strong and
+/// unique (the next best peak at least `distinct` lower, outside the template's reach). For
+/// views that look alike (stereo rigs, a wearer standing beside the robot) this pins down which
+/// candidate holds the gaze; across different viewpoints it finds nothing and changes nothing.
+pub(crate) fn global_patch(
+    ego: &RgbImage,
+    gaze: PixelPoint,
+    view: &RobotView,
+    min_zncc: f32,
+    distinct: f32,
+) -> Option<PixelPoint> {
+    let template = ego_template(ego, gaze, 1.0)?;
+    let full = gaze2act_messages::PixelBox {
+        x0: 0,
+        y0: 0,
+        x1: view.width,
+        y1: view.height,
+    };
+    let ((x, y), z) = zncc_search(&template, &view.gray, full, None)?;
+    if z < min_zncc {
+        return None;
+    }
+    // Second peak: best outside a template-sized neighbourhood of the first.
+    let reach = i64::from(2 * TEMPLATE_HALF);
+    let away = crate::Mask::from_fn(view.width, view.height, |px, py| {
+        (i64::from(px) - x).abs() > reach || (i64::from(py) - y).abs() > reach
+    });
+    let second =
+        zncc_search(&template, &view.gray, full, Some(&away)).map_or(f32::NEG_INFINITY, |(_, z)| z);
+    (z - second >= distinct).then(|| PixelPoint::new(x as f32 + 0.5, y as f32 + 0.5))
+}
+
+/// The ego patch around the gaze covering `2·TEMPLATE_HALF + 1` robot pixels at `scale`
+/// robot pixels per ego pixel; `None` near the ego border.
+fn ego_template(ego: &RgbImage, gaze: PixelPoint, scale: f32) -> Option<GrayImage> {
+    let side = 2 * TEMPLATE_HALF + 1;
+    let ego_half = (TEMPLATE_HALF as f32 + 0.5) / scale;
+    if gaze.u - ego_half < 0.0
+        || gaze.v - ego_half < 0.0
+        || gaze.u + ego_half > ego.width() as f32
+        || gaze.v + ego_half > ego.height() as f32
+    {
+        return None;
+    }
+    let x0 = (gaze.u - ego_half).floor() as u32;
+    let y0 = (gaze.v - ego_half).floor() as u32;
+    let n = ((2.0 * ego_half).round() as u32).max(3);
+    let (n_w, n_h) = (n.min(ego.width() - x0), n.min(ego.height() - y0));
+    let crop = image::imageops::crop_imm(ego, x0, y0, n_w, n_h).to_image();
+    let gray = image::imageops::grayscale(&crop);
+    Some(image::imageops::resize(
+        &gray,
+        side,
+        side,
+        image::imageops::FilterType::Triangle,
+    ))
+}
+
+/// Best ZNCC of `template` (odd side) centred at pixels of `region` (inside `mask` when
+/// given): a stride-2 scan, then the neighbours of the best.
 fn zncc_search(
     template: &GrayImage,
     image: &GrayImage,
-    centre: (i64, i64),
-    radius: i64,
+    region: gaze2act_messages::PixelBox,
+    mask: Option<&crate::Mask>,
 ) -> Option<((i64, i64), f32)> {
-    let t_half = (template.width() / 2) as i64;
     let t: Vec<f32> = template.as_raw().iter().map(|&v| f32::from(v)).collect();
-    let t_mean = t.iter().sum::<f32>() / t.len() as f32;
+    let n = t.len() as f32;
+    let t_mean = t.iter().sum::<f32>() / n;
     let t_dev: Vec<f32> = t.iter().map(|v| v - t_mean).collect();
     let t_norm = t_dev.iter().map(|v| v * v).sum::<f32>().sqrt();
-    if t_norm < 1e-3 * t.len() as f32 {
-        return None; // flat template: nothing to correlate
+    if t_norm < 2.0 * n.sqrt() {
+        return None; // flat template (std < 2 grey levels): nothing to correlate
     }
+    let side = template.width() as i64;
+    let half = side / 2;
     let (w, h) = (image.width() as i64, image.height() as i64);
     let px = image.as_raw();
-    let side = template.width() as i64;
-    let mut best: Option<((i64, i64), f32)> = None;
-    let mut patch = vec![0f32; t.len()];
-    for cy in centre.1 - radius..=centre.1 + radius {
-        for cx in centre.0 - radius..=centre.0 + radius {
-            let (x0, y0) = (cx - t_half, cy - t_half);
-            if x0 < 0 || y0 < 0 || x0 + side > w || y0 + side > h {
-                continue;
-            }
-            for ty in 0..side {
-                let row = ((y0 + ty) * w + x0) as usize;
-                for tx in 0..side as usize {
-                    patch[ty as usize * side as usize + tx] = f32::from(px[row + tx]);
-                }
-            }
-            let mean = patch.iter().sum::<f32>() / patch.len() as f32;
-            let (mut dot, mut norm) = (0f32, 0f32);
-            for (p, td) in patch.iter().zip(&t_dev) {
-                let d = p - mean;
-                dot += d * td;
-                norm += d * d;
-            }
-            if norm <= 0.0 {
-                continue;
-            }
-            let score = dot / (norm.sqrt() * t_norm);
-            if best.is_none_or(|(_, s)| score > s) {
-                best = Some(((cx, cy), score));
+    let score_at = |cx: i64, cy: i64| -> Option<f32> {
+        let (x0, y0) = (cx - half, cy - half);
+        if x0 < 0 || y0 < 0 || x0 + side > w || y0 + side > h {
+            return None;
+        }
+        let (mut sum, mut sum2, mut dot) = (0f32, 0f32, 0f32);
+        for ty in 0..side {
+            let row = ((y0 + ty) * w + x0) as usize;
+            let trow = &t_dev[(ty * side) as usize..((ty + 1) * side) as usize];
+            for (tx, &td) in trow.iter().enumerate() {
+                let p = f32::from(px[row + tx]);
+                sum += p;
+                sum2 += p * p;
+                dot += p * td;
             }
         }
+        let var = sum2 - sum * sum / n;
+        (var > 1e-3).then(|| dot / (var.sqrt() * t_norm))
+    };
+    let inside =
+        |x: i64, y: i64| mask.is_none_or(|m| x >= 0 && y >= 0 && m.get(x as u32, y as u32));
+    let mut best: Option<((i64, i64), f32)> = None;
+    let consider = |x: i64, y: i64, best: &mut Option<((i64, i64), f32)>| {
+        if !inside(x, y) {
+            return;
+        }
+        if let Some(z) = score_at(x, y)
+            && best.is_none_or(|(_, b)| z > b)
+        {
+            *best = Some(((x, y), z));
+        }
+    };
+    for y in (region.y0 as i64..region.y1 as i64).step_by(2) {
+        for x in (region.x0 as i64..region.x1 as i64).step_by(2) {
+            consider(x, y, &mut best);
+        }
+    }
+    let ((bx, by), _) = best?;
+    for (dx, dy) in [
+        (-1, -1),
+        (0, -1),
+        (1, -1),
+        (-1, 0),
+        (1, 0),
+        (-1, 1),
+        (0, 1),
+        (1, 1),
+    ] {
+        consider(bx + dx, by + dy, &mut best);
     }
     best
 }

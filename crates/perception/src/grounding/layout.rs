@@ -29,6 +29,13 @@ pub enum TieBreak {
         error_px: f32,
         runner_up_px: f32,
     },
+    /// The image patch at the gaze reappears clearly in `chosen` only (ZNCC `zncc` against the
+    /// runner-up's `runner_up`).
+    Patch {
+        chosen: usize,
+        zncc: f32,
+        runner_up: f32,
+    },
     /// The layout could not decide, and why.
     Failed(String),
 }
@@ -45,6 +52,9 @@ impl TieBreak {
             } => format!(
                 "layout: {anchors} anchors, winner {error_px:.1} px from the prediction, runner-up {runner_up_px:.1} px"
             ),
+            Self::Patch {
+                zncc, runner_up, ..
+            } => format!("gaze patch: ZNCC {zncc:.2} vs runner-up {runner_up:.2}"),
             Self::Failed(why) => format!("layout failed: {why}"),
         }
     }
@@ -62,9 +72,25 @@ pub(crate) fn break_tie(
     let Some(ref_centroid) = reference.mask.centroid() else {
         return TieBreak::Failed("empty reference mask".into());
     };
-    // Ego candidates and their features, with the ego zoomed to the robot's scale so that both
-    // views' cells cover similar parts of the objects.
-    let ego_masks = match g.segmenter().candidates(ego) {
+    // The ego neighbourhood of the gazed object, segmented at its own resolution: in a wide
+    // first-person view the objects are small, and around them the table dominates, which is
+    // what lets the segmenter return whole objects.
+    let Some(rb) = reference.mask.bbox() else {
+        return TieBreak::Failed("empty reference mask".into());
+    };
+    let side = (rb.width().max(rb.height()) * config.context_sides)
+        .max(128)
+        .min(ego.width().max(ego.height()));
+    let (cw, ch) = (side.min(ego.width()), side.min(ego.height()));
+    let cx = ((rb.x0 + rb.x1) / 2)
+        .saturating_sub(cw / 2)
+        .min(ego.width() - cw);
+    let cy = ((rb.y0 + rb.y1) / 2)
+        .saturating_sub(ch / 2)
+        .min(ego.height() - ch);
+    let crop = image::imageops::crop_imm(ego, cx, cy, cw, ch).to_image();
+    let crop_ref = crate::Mask::from_fn(cw, ch, |x, y| reference.mask.get(x + cx, y + cy));
+    let ego_masks = match g.segmenter().candidates(&crop) {
         Ok(m) => m,
         Err(e) => return TieBreak::Failed(format!("ego segmentation: {e}")),
     };
@@ -73,20 +99,27 @@ pub(crate) fn break_tie(
     let full = PixelBox {
         x0: 0,
         y0: 0,
-        x1: ego.width(),
-        y1: ego.height(),
+        x1: cw,
+        y1: ch,
     };
-    let zoom = (scale * g.features().patch_px() as f32 / view.features.cell_px.0).clamp(0.25, 4.0);
-    let ego_map = match extract_region(g.features(), ego, full, zoom) {
+    // Zoomed to the robot's scale so that both views' cells cover similar parts of objects.
+    let zoom = (scale * g.features().patch_px() as f32 / view.features.cell_px.0).clamp(0.25, 8.0);
+    let ego_map = match extract_region(g.features(), &crop, full, zoom) {
         Ok(m) => m,
         Err(e) => return TieBreak::Failed(format!("ego features: {e}")),
     };
     let ego_objects: Vec<(PixelPoint, Vec<f32>, &crate::Mask)> = ego_masks
         .iter()
-        .filter(|m| !same_object(m, &reference.mask, same_iou))
+        .filter(|m| !same_object(m, &crop_ref, same_iou))
+        // Cut by the crop border: its centroid is not the object's.
+        .filter(|m| {
+            m.bbox()
+                .is_some_and(|b| b.x0 > 0 && b.y0 > 0 && b.x1 < cw && b.y1 < ch)
+        })
         .filter_map(|m| {
+            let c = m.centroid()?;
             Some((
-                m.centroid()?,
+                PixelPoint::new(c.u + cx as f32, c.v + cy as f32),
                 ego_map.masked_mean(m, g.config().min_cell_coverage)?,
                 m,
             ))
@@ -99,13 +132,26 @@ pub(crate) fn break_tie(
             })
         })
         .collect();
-    // Similarity matrix ego × robot (allowed candidates only).
+    // Similarity matrix ego × robot (allowed candidates only). Objects on the same table are
+    // at similar distances from each camera, so a match must change size by about as much as
+    // the gazed object did; pairs that don't (the robot's own arm vs the wearer's view of its
+    // torso, a wall patch vs a floor tile) are not anchors.
+    let expected = scale * scale;
     let sims: Vec<Vec<f32>> = ego_objects
         .iter()
-        .map(|(_, f, _)| {
+        .map(|(_, f, m)| {
+            let ego_area = m.area().max(1) as f32;
             robot_ok
                 .iter()
-                .map(|&r| cosine(f, &view.candidates[r].feature))
+                .map(|&r| {
+                    let c = &view.candidates[r];
+                    let ratio = c.area as f32 / ego_area / expected;
+                    if (1.0 / config.max_scale_change..=config.max_scale_change).contains(&ratio) {
+                        cosine(f, &c.feature)
+                    } else {
+                        f32::NEG_INFINITY
+                    }
+                })
                 .collect()
         })
         .collect();
@@ -114,28 +160,41 @@ pub(crate) fn break_tie(
         let Some((j, &s)) = row.iter().enumerate().max_by(|a, b| a.1.total_cmp(b.1)) else {
             continue;
         };
+        if s < config.anchor_min_score {
+            continue;
+        }
         let r = robot_ok[j];
-        let second = row
-            .iter()
-            .enumerate()
-            .filter(|&(k, _)| {
-                !same_object(
-                    &view.candidates[robot_ok[k]].mask,
-                    &view.candidates[r].mask,
-                    same_iou,
-                )
-            })
-            .map(|(_, &v)| v)
-            .fold(f32::NEG_INFINITY, f32::max);
         // Mutual: no other distinct ego object matches this robot candidate better.
         let mutual = sims.iter().enumerate().all(|(e2, row2)| {
             e2 == e || row2[j] < s || same_object(ego_objects[e2].2, ego_objects[e].2, same_iou)
         });
-        if s >= config.anchor_min_score && s - second >= config.anchor_margin && mutual {
+        if !mutual {
+            continue;
+        }
+        let second = row
+            .iter()
+            .enumerate()
+            .filter(|&(k, &v)| {
+                v > s - config.anchor_margin
+                    && !same_object(
+                        &view.candidates[robot_ok[k]].mask,
+                        &view.candidates[r].mask,
+                        same_iou,
+                    )
+            })
+            .count();
+        if second == 0 {
             pairs.push((ego_objects[e].0, view.candidates[r].centroid));
         }
     }
     dedupe_pairs(&mut pairs);
+    tracing::debug!(
+        "layout anchors (ego → robot): {:?}",
+        pairs
+            .iter()
+            .map(|(e, r)| format!("({:.0},{:.0})→({:.0},{:.0})", e.u, e.v, r.u, r.v))
+            .collect::<Vec<_>>()
+    );
     let diagonal = ((view.width as f32).powi(2) + (view.height as f32).powi(2)).sqrt();
     let Some((transform, inliers)) = ransac_affine(
         &pairs,
@@ -155,6 +214,13 @@ pub(crate) fn break_tie(
         ));
     }
     let predicted = apply(&transform, ref_centroid);
+    tracing::debug!(
+        "layout: {inliers} inliers, gazed ego object at ({:.0}, {:.0}) → robot ({:.0}, {:.0})",
+        ref_centroid.u,
+        ref_centroid.v,
+        predicted.u,
+        predicted.v
+    );
     let mut dists: Vec<(usize, f32)> = choice
         .look_alikes
         .iter()

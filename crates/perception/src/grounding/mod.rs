@@ -48,6 +48,8 @@ pub struct Candidate {
 pub struct RobotView {
     pub width: u32,
     pub height: u32,
+    /// Luma, for patch correlation.
+    pub gray: image::GrayImage,
     pub features: FeatureMap,
     pub candidates: Vec<Candidate>,
 }
@@ -150,6 +152,7 @@ impl Grounder {
         Ok(RobotView {
             width: robot.width(),
             height: robot.height(),
+            gray: image::imageops::grayscale(robot),
             features,
             candidates,
         })
@@ -204,11 +207,36 @@ impl Grounder {
         let started = std::time::Instant::now();
         let references = coarse::references(self, ego, gaze)?;
         let t_refs = started.elapsed();
-        let mut choice = coarse::choose(&self.config, &references, view);
+        // A strong, unique patch match pins the candidates to those holding it.
+        let pinned = if self.config.refine_pixels {
+            fine::global_patch(
+                ego,
+                gaze,
+                view,
+                self.config.pin_min_zncc,
+                self.config.pin_distinct,
+            )
+        } else {
+            None
+        };
+        let allowed: Vec<bool> = view
+            .candidates
+            .iter()
+            .map(|c| pinned.is_none_or(|p| c.mask.contains_point(p)))
+            .collect();
+        let allowed = if allowed.iter().any(|&a| a) {
+            allowed
+        } else {
+            vec![true; allowed.len()]
+        };
+        let mut choice = coarse::choose(&self.config, &references, view, &allowed);
         let mut tie_break = TieBreak::NotNeeded;
         let mut reason = None;
         if choice.look_alikes.len() >= 2 {
-            tie_break = if self.config.layout.enabled {
+            tie_break = if let Some(t) = self.patch_tie_break(ego, gaze, &references, view, &choice)
+            {
+                t
+            } else if self.config.layout.enabled {
                 layout::break_tie(
                     self,
                     ego,
@@ -219,7 +247,7 @@ impl Grounder {
             } else {
                 TieBreak::Failed("layout tie-break disabled".into())
             };
-            if let TieBreak::Layout { chosen, .. } = &tie_break {
+            if let TieBreak::Layout { chosen, .. } | TieBreak::Patch { chosen, .. } = &tie_break {
                 choice.best = *chosen;
             }
         }
@@ -231,7 +259,7 @@ impl Grounder {
                 self.config.min_score
             ));
         } else if choice.margin < self.config.ambiguous_margin
-            && !matches!(tie_break, TieBreak::Layout { .. })
+            && !matches!(tie_break, TieBreak::Layout { .. } | TieBreak::Patch { .. })
         {
             reason = Some(format!(
                 "margin {:.3} to the runner-up < ambiguous_margin {:.3} and the layout did not decide ({})",
@@ -242,7 +270,7 @@ impl Grounder {
         }
         let reference = &references[choice.ref_of[choice.best]];
         let t_coarse = started.elapsed();
-        let point = fine::locate(self, ego, gaze, reference, robot, view, best)?;
+        let point = fine::locate(self, ego, gaze, reference, view, best)?;
         tracing::debug!(
             "ego references {t_refs:.1?} ({}), coarse + tie-break {:.1?}, fine {:.1?}",
             references.len(),
@@ -266,6 +294,40 @@ impl Grounder {
             reference: reference.mask.clone(),
             candidates: view.candidates.len(),
         })
+    }
+
+    /// Look-alikes told apart by the image patch at the gaze: where it reappears clearly (ZNCC)
+    /// in one look-alike and not the others. Works when the views are alike (stereo, small
+    /// viewpoint changes); identical twins correlate equally and go on to the layout.
+    fn patch_tie_break(
+        &self,
+        ego: &RgbImage,
+        gaze: PixelPoint,
+        references: &[coarse::Reference],
+        view: &RobotView,
+        choice: &coarse::Choice,
+    ) -> Option<TieBreak> {
+        let mut scored: Vec<(usize, f32)> = choice
+            .look_alikes
+            .iter()
+            .map(|&k| {
+                let c = &view.candidates[k];
+                let r = &references[choice.ref_of[k]];
+                let scale = (c.area as f32 / r.mask.area().max(1) as f32).sqrt();
+                let z = fine::patch_match(ego, gaze, scale, view, &c.mask, f32::NEG_INFINITY)
+                    .map_or(f32::NEG_INFINITY, |(_, z)| z);
+                (k, z)
+            })
+            .collect();
+        scored.sort_by(|a, b| b.1.total_cmp(&a.1));
+        let (chosen, zncc) = scored[0];
+        let runner_up = scored.get(1).map_or(f32::NEG_INFINITY, |s| s.1);
+        (zncc >= self.config.refine_min_zncc && zncc - runner_up >= self.config.patch_decisive)
+            .then_some(TieBreak::Patch {
+                chosen,
+                zncc,
+                runner_up,
+            })
     }
 
     pub(crate) fn features(&self) -> &dyn FeatureExtractor {

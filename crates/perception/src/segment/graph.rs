@@ -38,6 +38,11 @@ pub struct GraphSegmenterConfig {
     pub prompt_crop_frac: f32,
     /// Point-prompt masks larger than this fraction of the crop are background. Default 0.4.
     pub prompt_max_area_frac: f32,
+    /// Segments covering at least this fraction of the segmented region are background (table,
+    /// wall, floor). Each connected region of the rest is offered as an object candidate too:
+    /// a cup's rim, body and handle differ in colour but together sit on the table. 0 turns
+    /// this off. Default 0.1.
+    pub background_frac: f32,
 }
 
 impl Default for GraphSegmenterConfig {
@@ -52,6 +57,7 @@ impl Default for GraphSegmenterConfig {
             dedupe_iou: 0.85,
             prompt_crop_frac: 0.35,
             prompt_max_area_frac: 0.4,
+            background_frac: 0.1,
         }
     }
 }
@@ -123,7 +129,7 @@ impl GraphSegmenter {
             work
         };
         let edges = SortedEdges::new(&work);
-        Ok(self
+        let mut maps: Vec<LabelMap> = self
             .config
             .thresholds
             .iter()
@@ -140,13 +146,21 @@ impl GraphSegmenter {
                     region,
                     labels,
                     count,
+                    background: None,
                 }
             })
-            .collect())
+            .collect();
+        if self.config.background_frac > 0.0
+            && let Some(blobs) = foreground_blobs(&maps, self.config.background_frac)
+        {
+            maps.push(blobs);
+        }
+        Ok(maps)
     }
 
-    /// Candidates of every granularity with their working-resolution component, filtered by size
-    /// and de-duplicated.
+    /// Components of every granularity, filtered by size (fractions of the labelled region) and
+    /// `keep`, minus background pieces, de-duplicated at the working resolution, then turned
+    /// into full-resolution masks.
     fn filtered(
         &self,
         maps: &[LabelMap],
@@ -154,25 +168,54 @@ impl GraphSegmenter {
         max_frac: f32,
         keep: impl Fn(&LabelMap, &Component) -> bool,
     ) -> Vec<Mask> {
-        let mut out: Vec<Mask> = Vec::new();
+        let background = maps.last().filter(|m| m.background.is_some());
+        let mut kept: Vec<(&LabelMap, Component)> = Vec::new();
         for map in maps {
             let total = (map.width * map.height) as f32;
             for c in map.components() {
+                if map.background == Some(c.label) {
+                    continue;
+                }
                 let frac = c.area as f32 / total;
                 if frac < min_frac || frac > max_frac || !keep(map, &c) {
                     continue;
                 }
-                let mask = map.mask(&c);
-                if mask.is_empty() {
+                // A piece of the table or wall is not an object.
+                if let Some(bg) = background
+                    && !std::ptr::eq(bg, map)
+                    && overlap(map, &c, bg, 0) as f32 > 0.7 * c.area as f32
+                {
                     continue;
                 }
-                if out.iter().all(|m| m.iou(&mask) <= self.config.dedupe_iou) {
-                    out.push(mask);
+                let duplicate = kept.iter().any(|(m2, c2)| {
+                    let inter = overlap(map, &c, m2, c2.label) as f32;
+                    inter / (c.area + c2.area) as f32 * 2.0
+                        > 2.0 * self.config.dedupe_iou / (1.0 + self.config.dedupe_iou)
+                });
+                if !duplicate {
+                    kept.push((map, c));
                 }
             }
         }
-        out
+        kept.iter()
+            .map(|(map, c)| map.mask(c))
+            .filter(|m| !m.is_empty())
+            .collect()
     }
+}
+
+/// Pixels of component `c` of `a` that carry `label` in `b` (same working grid), visiting
+/// only `c`'s box.
+fn overlap(a: &LabelMap, c: &Component, b: &LabelMap, label: u32) -> usize {
+    let (x0, y0, x1, y1) = c.bbox;
+    let mut n = 0;
+    for y in y0..y1 {
+        let row = y * a.width;
+        for x in x0..x1 {
+            n += usize::from(a.labels[row + x] == c.label && b.labels[row + x] == label);
+        }
+    }
+    n
 }
 
 impl Segmenter for GraphSegmenter {
@@ -222,6 +265,15 @@ impl Segmenter for GraphSegmenter {
                 .cloned()
                 .collect();
             if !inside.is_empty() {
+                let mut inside = inside;
+                if let Some(object) = self.local_object(image, &inside[0], (px, py))?
+                    && inside
+                        .iter()
+                        .all(|m| m.iou(&object) <= self.config.dedupe_iou)
+                {
+                    inside.push(object);
+                    inside.sort_by_key(Mask::area);
+                }
                 return Ok(inside);
             }
             if fallback.is_empty() {
@@ -232,6 +284,54 @@ impl Segmenter for GraphSegmenter {
             }
             side = side.saturating_mul(2);
         }
+    }
+}
+
+impl GraphSegmenter {
+    /// The whole object around a seed segment: in a window a few times the seed's size, the
+    /// surface it stands on is the dominant segment, so the connected non-background region at
+    /// the point is the object (rim, body and handle together).
+    fn local_object(
+        &self,
+        image: &RgbImage,
+        seed: &Mask,
+        (px, py): (u32, u32),
+    ) -> Result<Option<Mask>, PerceptionError> {
+        if self.config.background_frac <= 0.0 {
+            return Ok(None);
+        }
+        let Some(b) = seed.bbox() else {
+            return Ok(None);
+        };
+        let (w, h) = image.dimensions();
+        let side = (b.width().max(b.height()) * 5).max(48);
+        let (cw, ch) = (side.min(w), side.min(h));
+        let cx = (b.x0 + b.x1) / 2;
+        let cy = (b.y0 + b.y1) / 2;
+        let x0 = cx.saturating_sub(cw / 2).min(w - cw);
+        let y0 = cy.saturating_sub(ch / 2).min(h - ch);
+        let maps = self.label_maps(image, (x0, y0), (cw, ch))?;
+        let Some(blobs) = maps.last().filter(|m| m.background.is_some()) else {
+            return Ok(None);
+        };
+        let Some(label) = blobs
+            .label_at(px, py)
+            .filter(|&l| Some(l) != blobs.background)
+        else {
+            return Ok(None);
+        };
+        let Some(c) = blobs.components().into_iter().find(|c| c.label == label) else {
+            return Ok(None);
+        };
+        let mask = blobs.mask(&c);
+        let too_big = mask.area() as f32 > self.config.prompt_max_area_frac * (cw * ch) as f32;
+        if too_big
+            || mask.area() < seed.area()
+            || touches_crop_border(&mask, (x0, y0), (cw, ch), (w, h))
+        {
+            return Ok(None);
+        }
+        Ok(Some(mask))
     }
 }
 
@@ -347,6 +447,48 @@ impl SortedEdges {
         }
         (labels, count as usize)
     }
+}
+
+/// The connected regions left when the background (pixels whose segment covers at least
+/// `background_frac` of the region at any granularity) is removed, as a label map whose label 0
+/// is that background; `None` when there is no background.
+fn foreground_blobs(maps: &[LabelMap], background_frac: f32) -> Option<LabelMap> {
+    let first = maps.first()?;
+    let n = first.labels.len();
+    let min_bg = (background_frac * n as f32).ceil() as usize;
+    let mut is_bg = vec![false; n];
+    for map in maps {
+        let mut area = vec![0usize; map.count];
+        for &l in &map.labels {
+            area[l as usize] += 1;
+        }
+        for (b, &l) in is_bg.iter_mut().zip(&map.labels) {
+            *b |= area[l as usize] >= min_bg;
+        }
+    }
+    if !is_bg.iter().any(|&b| b) {
+        return None;
+    }
+    let fg = image::GrayImage::from_fn(first.width as u32, first.height as u32, |x, y| {
+        image::Luma([if is_bg[y as usize * first.width + x as usize] {
+            0
+        } else {
+            255
+        }])
+    });
+    let blobs = imageproc::region_labelling::connected_components(
+        &fg,
+        imageproc::region_labelling::Connectivity::Four,
+        image::Luma([0u8]),
+    );
+    let labels = blobs.into_raw();
+    let count = labels.iter().copied().max().map_or(1, |m| m as usize + 1);
+    Some(LabelMap {
+        labels,
+        count,
+        background: Some(0),
+        ..first.clone()
+    })
 }
 
 /// Blur turns a sharp edge into a 1–2 px band of in-between colours that becomes a thin ring

@@ -17,6 +17,8 @@ pub struct LabelMap {
     pub region: (u32, u32),
     pub labels: Vec<u32>,
     pub count: usize,
+    /// A label that is not a region of its own (the background of a blob map).
+    pub background: Option<u32>,
 }
 
 /// One component's statistics at working resolution.
