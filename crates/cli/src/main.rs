@@ -3,8 +3,10 @@
 //! One verb per job, each with examples in its `--help`:
 //! - `gaze2act recording info|frames` — inspect MCAP recordings.
 //! - `gaze2act bench replay` — measure the record/replay path without dora.
+//! - `gaze2act eval cases|score` — make grounding evaluation cases and score `ground`'s answers.
 
 mod bench_cmd;
+mod eval;
 mod recording_cmd;
 
 use clap::{Parser, Subcommand};
@@ -26,6 +28,8 @@ enum Command {
     Recording(recording_cmd::RecordingArgs),
     /// Benchmarks of the offline-measurable paths; prints medians and the machine.
     Bench(bench_cmd::BenchArgs),
+    /// Evaluate cross-view gaze grounding: make cases (sim suites, Middlebury stereo), score answers.
+    Eval(eval::EvalArgs),
 }
 
 fn main() -> std::process::ExitCode {
@@ -38,6 +42,7 @@ fn main() -> std::process::ExitCode {
     let result = match Cli::parse().command {
         Command::Recording(args) => recording_cmd::run(args),
         Command::Bench(args) => bench_cmd::run(args),
+        Command::Eval(args) => eval::run(args),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,

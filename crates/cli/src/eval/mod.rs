@@ -1,0 +1,145 @@
+//! `gaze2act eval`: the evaluation harness of cross-view gaze grounding (paper §3.2, §4).
+//!
+//! - `eval cases` makes cases: simulated suites (`configs/eval/*.yml`, look-alike distractors,
+//!   part targets) or the real Middlebury stereo pair, written as PNGs plus a `cases.jsonl` that
+//!   `gaze2act ground --batch` consumes directly (extra ground-truth fields are ignored by it).
+//! - `eval score` reads what `ground` wrote and reports intent accuracy, mean IoU, part accuracy
+//!   and point error per category.
+//!
+//! It knows nothing of the grounding algorithm; configs/eval/README.md defines the metrics.
+
+mod cases;
+mod generate;
+mod masks;
+mod score;
+mod stereo;
+mod suite;
+
+use std::path::PathBuf;
+
+use anyhow::{Context, Result};
+use clap::{Args, Subcommand};
+
+#[derive(Args)]
+pub struct EvalArgs {
+    #[command(subcommand)]
+    command: EvalCommand,
+}
+
+#[derive(Subcommand)]
+enum EvalCommand {
+    /// Generate evaluation cases (images, ground-truth masks, DIR/cases.jsonl for `ground --batch`).
+    ///
+    /// Examples:
+    ///   gaze2act eval cases --suite configs/eval/object-level.yml --out /tmp/eval/object-level
+    ///   gaze2act eval cases --suite configs/eval/part-level.yml --out /tmp/eval/part --limit 3
+    ///   gaze2act eval cases --stereo "$GAZE2ACT_DEPS/fixtures/middlebury" --out /tmp/eval/stereo --points 100 --seed 0
+    Cases(CasesArgs),
+    /// Score what `gaze2act ground --batch DIR/cases.jsonl` wrote (table, or JSON with --json).
+    ///
+    /// Example: gaze2act eval score --cases /tmp/eval/object-level/cases.jsonl --json
+    Score(ScoreArgs),
+}
+
+#[derive(Args)]
+struct CasesArgs {
+    /// A simulated suite (YAML; see configs/eval/README.md).
+    #[arg(long, required_unless_present = "stereo", conflicts_with = "stereo")]
+    suite: Option<PathBuf>,
+    /// Folder with the Middlebury motorcycle pair (motorcycle_left.png, motorcycle_right.png,
+    /// motorcycle_disp.npz); ./scripts/setup.sh puts it in $GAZE2ACT_DEPS/fixtures/middlebury.
+    #[arg(long)]
+    stereo: Option<PathBuf>,
+    /// Output folder (created; existing case files are overwritten).
+    #[arg(long)]
+    out: PathBuf,
+    /// Suites: generate at most N cases, round-robin over the groups.
+    #[arg(long)]
+    limit: Option<usize>,
+    /// Stereo: number of uniformly random gaze points over the valid-disparity pixels.
+    #[arg(long, default_value_t = 100)]
+    points: usize,
+    /// Stereo: seed of the point draw. Suites: overrides the suite's `seed`.
+    #[arg(long)]
+    seed: Option<u64>,
+    /// Stereo: also gaze points on a regular grid every STEP pixels (category `stereo_grid`).
+    #[arg(long, value_name = "STEP")]
+    grid: Option<u32>,
+}
+
+#[derive(Args)]
+struct ScoreArgs {
+    /// The cases file written by `eval cases` (outputs are read relative to its folder).
+    #[arg(long)]
+    cases: PathBuf,
+    /// Print one JSON object (summary per category, failures, per-case scores) instead of a table.
+    #[arg(long)]
+    json: bool,
+}
+
+pub fn run(args: EvalArgs) -> Result<()> {
+    match args.command {
+        EvalCommand::Cases(args) => run_cases(args),
+        EvalCommand::Score(args) => {
+            let report = score::score_file(&args.cases)?;
+            score::print_report(&report, args.json)
+        }
+    }
+}
+
+fn run_cases(args: CasesArgs) -> Result<()> {
+    std::fs::create_dir_all(args.out.join(cases::PRED_DIR))
+        .with_context(|| format!("creating {}", args.out.display()))?;
+    let records = if let Some(fixtures) = &args.stereo {
+        let options = stereo::StereoOptions {
+            points: args.points,
+            seed: args.seed.unwrap_or(0),
+            grid_step: args.grid,
+        };
+        stereo::generate_stereo(fixtures, &args.out, &options)?
+    } else {
+        let path = args.suite.context("--suite or --stereo is required")?;
+        let mut suite = suite::Suite::from_file(&path)?;
+        if let Some(seed) = args.seed {
+            suite.seed = seed;
+        }
+        eprintln!(
+            "suite {}: {} cases in {} groups{}",
+            suite.name,
+            suite.case_count(),
+            suite.groups.len(),
+            args.limit
+                .map(|n| format!(", generating {n}"))
+                .unwrap_or_default()
+        );
+        let (records, report) = generate::generate_suite(&path, &suite, &args.out, args.limit)?;
+        let report_path = args.out.join("generation.json");
+        std::fs::write(&report_path, serde_json::to_string_pretty(&report)?)
+            .with_context(|| format!("writing {}", report_path.display()))?;
+        eprintln!(
+            "generated {} cases in {:.1} s ({:.2} s per case); resampled: {}{}",
+            report.cases,
+            report.seconds,
+            report.seconds_per_case,
+            if report.resampled.is_empty() {
+                "none".to_owned()
+            } else {
+                report
+                    .resampled
+                    .iter()
+                    .map(|(k, v)| format!("{v} {k}"))
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            },
+            if report.g1 {
+                ""
+            } else {
+                " (no G1 model: fixed robot camera mount)"
+            }
+        );
+        records
+    };
+    let path = cases::write_cases(&args.out, &records)?;
+    eprintln!("wrote {} cases to {}", records.len(), path.display());
+    Ok(())
+}

@@ -1,0 +1,664 @@
+//! Evaluation suites: a YAML file (`configs/eval/*.yml`) deserialised into [`Suite`], and the
+//! seeded sampler that turns one group entry into one concrete scene (objects, head pose, target).
+//!
+//! Every key is documented on its field; unknown keys are rejected so that a typo fails loudly.
+//! Positions are world metres (x from the robot toward the human, y to the robot's left, z up),
+//! as in the sim's scene scripts.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, Result, bail, ensure};
+use gaze2act_sim::{
+    EgoCameraConfig, G1Mode, GazeModelConfig, ObjectConfig, ObjectKind, Pattern, RobotCameraConfig,
+};
+use rand::Rng;
+use rand_chacha::ChaCha8Rng;
+use serde::Deserialize;
+
+/// One evaluation suite: shared sim settings, the sampling ranges and the case groups.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Suite {
+    /// Name of the suite, written into every case (`suite` field of `cases.jsonl`).
+    pub name: String,
+    /// Seed of every random choice (layouts, colours, head pose, sim noise). Case `i` of group `g`
+    /// draws from its own ChaCha stream `(seed, g, i)`, so a case does not change when other
+    /// groups are added or `--limit` is used.
+    pub seed: u64,
+    /// Cameras, G1 and timing of the simulated episodes.
+    #[serde(default)]
+    pub sim: SimSettings,
+    /// Where objects may stand and how far apart.
+    #[serde(default)]
+    pub table: TableRegion,
+    /// The human's head pose and its per-case random offsets.
+    #[serde(default)]
+    pub head: HeadVariation,
+    /// When a sampled case is kept (otherwise it is resampled).
+    #[serde(default)]
+    pub acceptance: Acceptance,
+    /// Unrelated objects added to every case of groups with `clutter: true`.
+    #[serde(default)]
+    pub clutter: Clutter,
+    /// The case groups; each group is one reported category.
+    pub groups: Vec<Group>,
+}
+
+/// Simulation settings shared by all cases of a suite.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SimSettings {
+    /// Unitree's `g1_29dof.xml`; a relative path is resolved like the sim's scene scripts
+    /// (against the repository root found from the suite file's folder).
+    pub g1_model: PathBuf,
+    /// `auto` (use the G1 when found, else a fixed camera mount), `required` or `off`.
+    pub g1: G1Mode,
+    /// The ego (Aria-like) camera: `{width, height, fovy_deg}`; default 512×512, 110°.
+    /// A group may override it (`groups[].ego_camera`).
+    pub ego_camera: EgoCameraConfig,
+    /// The robot head camera: `{width, height, fovy_deg, offset, pitch_deg}`; default
+    /// 640×480, 58°, the G1's D435 mount.
+    pub robot_camera: RobotCameraConfig,
+    /// Sim step rate, Hz.
+    pub frame_rate_hz: f64,
+    /// When the keyword is heard, seconds after the start (the gaze is on the target from t = 0,
+    /// so the head has had this long to turn toward it).
+    pub trigger_s: f64,
+    /// Extra frames after the trigger frame to wait for a usable fixation sample (gaze present,
+    /// not in a saccade, on the target in the ego view) before the case is resampled.
+    pub max_extra_frames: u32,
+    /// Eye-movement noise model (the sim's `gaze:` block: jitter, drift, saccades).
+    pub gaze: GazeModelConfig,
+}
+
+impl Default for SimSettings {
+    fn default() -> Self {
+        Self {
+            g1_model: PathBuf::from("../shared/models/unitree_g1/g1_29dof.xml"),
+            g1: G1Mode::Auto,
+            ego_camera: EgoCameraConfig::default(),
+            robot_camera: RobotCameraConfig::default(),
+            frame_rate_hz: 10.0,
+            trigger_s: 0.3,
+            max_extra_frames: 5,
+            gaze: GazeModelConfig::default(),
+        }
+    }
+}
+
+/// The rectangle of the table top that object centres (with their footprint) must stay inside,
+/// and the clearance between footprints.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TableRegion {
+    /// World x range, metres (the table spans [0.30, 0.92]; the G1's arms reach over its near
+    /// edge, so suites usually start a little further out).
+    pub x: [f64; 2],
+    /// World y range, metres (the table spans [-0.55, 0.55]).
+    pub y: [f64; 2],
+    /// Smallest gap between two objects' footprint circles, metres.
+    pub min_gap_m: f64,
+}
+
+impl Default for TableRegion {
+    fn default() -> Self {
+        Self {
+            x: [0.30, 0.92],
+            y: [-0.55, 0.55],
+            min_gap_m: 0.03,
+        }
+    }
+}
+
+/// The head (ego camera) rest pose and its per-case random offsets (uniform in ±jitter per axis).
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct HeadVariation {
+    /// Rest position of the ego camera, world metres (scene-default: [1.07, 0.05, 1.52]).
+    pub position: [f64; 3],
+    /// Half-range of the uniform offset added to `position`, per axis, metres.
+    pub position_jitter_m: [f64; 3],
+    /// Point the head faces at rest, world metres.
+    pub look_at: [f64; 3],
+    /// Half-range of the uniform offset added to `look_at`, per axis, metres.
+    pub look_at_jitter_m: [f64; 3],
+    /// Positional sway amplitude, metres (the sim's `head.sway_m`).
+    pub sway_m: f64,
+    /// Rotational sway amplitude, degrees.
+    pub sway_deg: f64,
+    /// Fraction of the gaze shift the head follows (0..1).
+    pub follow_gain: f64,
+    /// Time constant of the head turn, seconds.
+    pub follow_tau_s: f64,
+}
+
+impl Default for HeadVariation {
+    fn default() -> Self {
+        let rest = gaze2act_sim::HeadConfig::default();
+        Self {
+            position: rest.position,
+            position_jitter_m: [0.06, 0.12, 0.05],
+            look_at: rest.look_at,
+            look_at_jitter_m: [0.05, 0.08, 0.0],
+            sway_m: rest.sway_m,
+            sway_deg: rest.sway_deg,
+            follow_gain: rest.follow_gain,
+            follow_tau_s: rest.follow_tau_s,
+        }
+    }
+}
+
+/// When a sampled case is kept.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Acceptance {
+    /// Fewest robot-view pixels of the target object (occluded by the G1's arm, outside the
+    /// view or too small otherwise: resample).
+    pub min_target_px: usize,
+    /// Fewest robot-view pixels of the target part (part groups only).
+    pub min_part_px: usize,
+    /// Fewest ego-view pixels of the target object.
+    pub min_ego_target_px: usize,
+    /// Require the gaze sample to fall on the target (the part for part groups) in the ego
+    /// view's ground truth; fixation noise can miss small parts.
+    pub gaze_on_target: bool,
+    /// Samples tried per case before generation fails.
+    pub max_attempts: u32,
+}
+
+impl Default for Acceptance {
+    fn default() -> Self {
+        Self {
+            min_target_px: 150,
+            min_part_px: 30,
+            min_ego_target_px: 20,
+            gaze_on_target: true,
+            max_attempts: 25,
+        }
+    }
+}
+
+/// Unrelated objects scattered around the look-alikes.
+#[derive(Debug, Clone, Default, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Clutter {
+    /// Inclusive range of how many clutter objects a case gets.
+    pub count: [usize; 2],
+    /// What they are drawn from (without replacement); entries whose kind is one of the group's
+    /// look-alike kinds are skipped, so clutter is never a look-alike.
+    pub pool: Vec<ObjectSpec>,
+}
+
+
+/// One group of cases: a set of look-alikes, one of which the gaze is on; one reported category.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Group {
+    /// Category name in the cases file and the score report (letters, digits, `_`, `-`).
+    pub category: String,
+    /// Number of cases.
+    pub cases: usize,
+    /// The look-alike objects (one or more). Case `i` puts the gaze on look-alike
+    /// `i % lookalikes.len()`, so targets are balanced. Each is named `name` or `<kind>_<a|b|c…>`.
+    pub lookalikes: Vec<ObjectSpec>,
+    /// Part of the target the gaze goes to (`handle`, `neck`, `head`, …); the case then gets a
+    /// part ground truth (`gt_part_mask`). Default: the object (its main part's centre).
+    #[serde(default)]
+    pub part: Option<String>,
+    /// One uniform colour offset in ±this, drawn per case and added to every look-alike's `rgba`
+    /// alike (varies appearance across cases while keeping the look-alikes' difference).
+    #[serde(default)]
+    pub shared_rgba_jitter: f32,
+    /// Whether the suite's clutter is added.
+    #[serde(default = "yes")]
+    pub clutter: bool,
+    /// Override of the suite's ego camera for this group (e.g. a 1024×1024 variant).
+    #[serde(default)]
+    pub ego_camera: Option<EgoCameraConfig>,
+}
+
+fn yes() -> bool {
+    true
+}
+
+/// How one object is drawn.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ObjectSpec {
+    /// Object name; default `<kind>_<letter>` for look-alikes, `clutter_<k>` for clutter.
+    #[serde(default)]
+    pub name: Option<String>,
+    /// The sim's object kind: cup, glass, bottle, bun, croissant, fruit, paper_ball, hammer,
+    /// bowl, bin.
+    pub kind: ObjectKind,
+    /// Main colour RGBA in 0..1 (alpha < 1: translucent). Default: the kind's colour.
+    #[serde(default)]
+    pub rgba: Option<[f32; 4]>,
+    /// Secondary colour (rim, cap, hammer head, pattern dots…). Default: the kind's.
+    #[serde(default)]
+    pub rgba2: Option<[f32; 4]>,
+    /// Independent uniform offset in ±this per RGB channel of `rgba` (and `rgba2`), per object.
+    #[serde(default)]
+    pub rgba_jitter: f32,
+    /// Surface pattern: plain, checker, dots.
+    #[serde(default)]
+    pub pattern: Pattern,
+    /// Yaw range `[lo, hi]`, degrees, drawn uniformly (equal bounds: fixed yaw).
+    #[serde(default = "full_turn")]
+    pub yaw_deg: [f64; 2],
+}
+
+fn full_turn() -> [f64; 2] {
+    [0.0, 360.0]
+}
+
+/// Radius of the circle around an object's origin that covers its footprint on the table,
+/// metres (from the MJCF templates in crates/sim/assets/objects).
+pub fn footprint_radius(kind: ObjectKind) -> f64 {
+    match kind {
+        ObjectKind::Cup => 0.075,
+        ObjectKind::Glass => 0.037,
+        ObjectKind::Bottle => 0.033,
+        ObjectKind::Bun => 0.051,
+        ObjectKind::Croissant => 0.09,
+        ObjectKind::Fruit => 0.037,
+        ObjectKind::PaperBall => 0.036,
+        ObjectKind::Hammer => 0.146,
+        ObjectKind::Bowl => 0.086,
+        ObjectKind::Bin => 0.108,
+    }
+}
+
+/// One concrete, sampled case.
+#[derive(Debug, Clone)]
+pub struct SampledCase {
+    /// All objects (look-alikes first).
+    pub objects: Vec<ObjectConfig>,
+    /// Name of the object the gaze is on.
+    pub target: String,
+    /// The target part, for part groups.
+    pub part: Option<String>,
+    /// Names of the other look-alikes.
+    pub distractors: Vec<String>,
+    /// Head rest position and look-at point.
+    pub head_position: [f64; 3],
+    pub head_look_at: [f64; 3],
+    /// Seed of the sim's own noise.
+    pub sim_seed: u64,
+}
+
+impl Suite {
+    /// Reads and checks a suite file.
+    pub fn from_file(path: &Path) -> Result<Self> {
+        let text = std::fs::read_to_string(path)
+            .with_context(|| format!("reading suite {}", path.display()))?;
+        let suite: Suite = serde_yaml::from_str(&text)
+            .with_context(|| format!("parsing suite {}", path.display()))?;
+        suite
+            .validate()
+            .with_context(|| format!("invalid suite {}", path.display()))?;
+        Ok(suite)
+    }
+
+    fn validate(&self) -> Result<()> {
+        let name_ok = |s: &str| {
+            !s.is_empty()
+                && s.chars()
+                    .all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-')
+        };
+        ensure!(
+            name_ok(&self.name),
+            "name `{}`: use [A-Za-z0-9_-]",
+            self.name
+        );
+        let t = &self.table;
+        ensure!(
+            t.x[0] < t.x[1] && t.y[0] < t.y[1] && t.min_gap_m >= 0.0,
+            "table: need x[0] < x[1], y[0] < y[1], min_gap_m >= 0"
+        );
+        ensure!(
+            self.clutter.count[0] <= self.clutter.count[1],
+            "clutter.count: need [min, max] with min <= max"
+        );
+        ensure!(
+            self.sim.trigger_s >= 0.0 && self.sim.frame_rate_hz > 0.0,
+            "sim: need trigger_s >= 0 and frame_rate_hz > 0"
+        );
+        ensure!(
+            self.acceptance.max_attempts >= 1,
+            "acceptance.max_attempts must be >= 1"
+        );
+        let mut seen = std::collections::BTreeSet::new();
+        for (g, group) in self.groups.iter().enumerate() {
+            ensure!(
+                name_ok(&group.category),
+                "groups[{g}].category `{}`: use [A-Za-z0-9_-]",
+                group.category
+            );
+            ensure!(
+                seen.insert(group.category.as_str()),
+                "groups[{g}]: duplicate category `{}`",
+                group.category
+            );
+            ensure!(!group.lookalikes.is_empty(), "groups[{g}]: no lookalikes");
+            if let Some(part) = &group.part {
+                for spec in &group.lookalikes {
+                    ensure!(
+                        spec.kind.parts().contains(&part.as_str()),
+                        "groups[{g}].part `{part}`: a {} has the parts {:?}",
+                        spec.kind.as_str(),
+                        spec.kind.parts()
+                    );
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// The ego camera of a group.
+    pub fn ego_camera(&self, group: &Group) -> EgoCameraConfig {
+        group
+            .ego_camera
+            .clone()
+            .unwrap_or_else(|| self.sim.ego_camera.clone())
+    }
+
+    /// Total number of cases.
+    pub fn case_count(&self) -> usize {
+        self.groups.iter().map(|g| g.cases).sum()
+    }
+
+    /// The RNG of case `index` of group `group`: independent of every other case.
+    pub fn case_rng(&self, group: usize, index: usize) -> ChaCha8Rng {
+        use rand::SeedableRng;
+        let mut rng = ChaCha8Rng::seed_from_u64(self.seed);
+        rng.set_stream(((group as u64) << 32) | index as u64);
+        rng
+    }
+
+    /// Samples one case of `group` (index `index` picks the target). `None` when no layout
+    /// without overlaps was found.
+    pub fn sample(&self, group: &Group, index: usize, rng: &mut ChaCha8Rng) -> Option<SampledCase> {
+        let lookalike_kinds: Vec<ObjectKind> = group.lookalikes.iter().map(|s| s.kind).collect();
+        let shared: [f32; 3] = std::array::from_fn(|_| symmetric(rng, group.shared_rgba_jitter));
+        let mut objects = Vec::new();
+        let mut letters = 'a'..='z';
+        for spec in &group.lookalikes {
+            let default_name = format!("{}_{}", spec.kind.as_str(), letters.next().unwrap_or('z'));
+            let name = spec.name.clone().unwrap_or(default_name);
+            objects.push(draw_object(spec, name, shared, rng));
+        }
+        if group.clutter {
+            let pool: Vec<&ObjectSpec> = self
+                .clutter
+                .pool
+                .iter()
+                .filter(|s| !lookalike_kinds.contains(&s.kind))
+                .collect();
+            let [lo, hi] = self.clutter.count;
+            let count = rng.random_range(lo..=hi).min(pool.len());
+            let chosen = rand::seq::index::sample(rng, pool.len(), count);
+            for (k, i) in chosen.iter().enumerate() {
+                let spec = pool[i];
+                let name = spec.name.clone().unwrap_or(format!("clutter_{k}"));
+                objects.push(draw_object(spec, name, [0.0; 3], rng));
+            }
+        }
+        let radii: Vec<f64> = objects.iter().map(|o| footprint_radius(o.kind)).collect();
+        let positions = sample_layout(rng, &radii, &self.table)?;
+        layout_is_valid(&positions, &radii, &self.table).ok()?;
+        for (object, pos) in objects.iter_mut().zip(positions) {
+            object.pos = pos;
+        }
+        let target_index = index % group.lookalikes.len();
+        let target = objects[target_index].name.clone();
+        let distractors = objects[..group.lookalikes.len()]
+            .iter()
+            .filter(|o| o.name != target)
+            .map(|o| o.name.clone())
+            .collect();
+        let h = &self.head;
+        let head_position = std::array::from_fn(|k| {
+            h.position[k] + symmetric(rng, h.position_jitter_m[k] as f32) as f64
+        });
+        let head_look_at = std::array::from_fn(|k| {
+            h.look_at[k] + symmetric(rng, h.look_at_jitter_m[k] as f32) as f64
+        });
+        Some(SampledCase {
+            objects,
+            target,
+            part: group.part.clone(),
+            distractors,
+            head_position,
+            head_look_at,
+            sim_seed: rng.random(),
+        })
+    }
+}
+
+/// A uniform draw in [-half, half] (0 when `half` is 0, without consuming the RNG).
+fn symmetric(rng: &mut ChaCha8Rng, half: f32) -> f32 {
+    if half > 0.0 {
+        rng.random_range(-half..=half)
+    } else {
+        0.0
+    }
+}
+
+fn draw_object(
+    spec: &ObjectSpec,
+    name: String,
+    shared: [f32; 3],
+    rng: &mut ChaCha8Rng,
+) -> ObjectConfig {
+    let (default_rgba, default_rgba2) = spec.kind.default_colours();
+    let mut shade = |base: [f32; 4], offset: [f32; 3]| -> [f32; 4] {
+        let mut c = base;
+        for k in 0..3 {
+            c[k] = (c[k] + offset[k] + symmetric(rng, spec.rgba_jitter)).clamp(0.0, 1.0);
+        }
+        c
+    };
+    let rgba = shade(spec.rgba.unwrap_or(default_rgba), shared);
+    let rgba2 = shade(spec.rgba2.unwrap_or(default_rgba2), [0.0; 3]);
+    let [lo, hi] = spec.yaw_deg;
+    let yaw_deg = if hi > lo {
+        rng.random_range(lo..hi)
+    } else {
+        lo
+    };
+    ObjectConfig {
+        name,
+        kind: spec.kind,
+        pos: [0.0, 0.0],
+        z: None,
+        yaw_deg,
+        rgba: Some(rgba),
+        rgba2: Some(rgba2),
+        pattern: spec.pattern,
+    }
+}
+
+/// Tries per object before the whole layout is restarted, and restarts before giving up.
+const TRIES_PER_OBJECT: usize = 200;
+const LAYOUT_RESTARTS: usize = 50;
+
+/// Places circles of `radii` uniformly at random inside `region` (each circle wholly inside it)
+/// so that no two come closer than `region.min_gap_m`. Deterministic for a given RNG state;
+/// `None` when no such layout was found.
+pub fn sample_layout(
+    rng: &mut ChaCha8Rng,
+    radii: &[f64],
+    region: &TableRegion,
+) -> Option<Vec<[f64; 2]>> {
+    'restart: for _ in 0..LAYOUT_RESTARTS {
+        let mut placed: Vec<[f64; 2]> = Vec::with_capacity(radii.len());
+        for (i, &r) in radii.iter().enumerate() {
+            let (x0, x1) = (region.x[0] + r, region.x[1] - r);
+            let (y0, y1) = (region.y[0] + r, region.y[1] - r);
+            if x0 > x1 || y0 > y1 {
+                return None;
+            }
+            let mut found = None;
+            for _ in 0..TRIES_PER_OBJECT {
+                let p = [rng.random_range(x0..=x1), rng.random_range(y0..=y1)];
+                let clear = placed
+                    .iter()
+                    .zip(radii)
+                    .all(|(q, &rq)| (p[0] - q[0]).hypot(p[1] - q[1]) >= r + rq + region.min_gap_m);
+                if clear {
+                    found = Some(p);
+                    break;
+                }
+            }
+            match found {
+                Some(p) => placed.push(p),
+                None => {
+                    tracing::debug!(object = i, "layout restart");
+                    continue 'restart;
+                }
+            }
+        }
+        return Some(placed);
+    }
+    None
+}
+
+/// Checks a layout (a guard on the sampler, and for tests): every circle inside the region, pairwise clear.
+pub fn layout_is_valid(positions: &[[f64; 2]], radii: &[f64], region: &TableRegion) -> Result<()> {
+    for (i, (p, &r)) in positions.iter().zip(radii).enumerate() {
+        if p[0] - r < region.x[0] - 1e-9
+            || p[0] + r > region.x[1] + 1e-9
+            || p[1] - r < region.y[0] - 1e-9
+            || p[1] + r > region.y[1] + 1e-9
+        {
+            bail!("object {i} at {p:?} (r {r}) leaves the region");
+        }
+        for (j, (q, &rq)) in positions.iter().zip(radii).enumerate().skip(i + 1) {
+            let d = (p[0] - q[0]).hypot(p[1] - q[1]);
+            if d < r + rq + region.min_gap_m - 1e-9 {
+                bail!("objects {i} and {j} overlap: distance {d:.3} m");
+            }
+        }
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::SeedableRng;
+
+    fn region() -> TableRegion {
+        TableRegion {
+            x: [0.36, 0.90],
+            y: [-0.45, 0.45],
+            min_gap_m: 0.03,
+        }
+    }
+
+    #[test]
+    fn layouts_never_overlap_and_stay_on_the_table() {
+        let radii = [0.075, 0.075, 0.146, 0.037, 0.09, 0.086];
+        for seed in 0..200 {
+            let mut rng = ChaCha8Rng::seed_from_u64(seed);
+            let layout = sample_layout(&mut rng, &radii, &region()).expect("a layout fits");
+            assert_eq!(layout.len(), radii.len());
+            layout_is_valid(&layout, &radii, &region()).expect("valid layout");
+        }
+    }
+
+    #[test]
+    fn layouts_are_deterministic_per_seed() {
+        let radii = [0.075, 0.037, 0.05];
+        let draw = |seed| {
+            let mut rng = ChaCha8Rng::seed_from_u64(seed);
+            sample_layout(&mut rng, &radii, &region())
+        };
+        assert_eq!(draw(11), draw(11));
+        assert_ne!(draw(11), draw(12));
+    }
+
+    #[test]
+    fn impossible_layouts_are_refused() {
+        let mut rng = ChaCha8Rng::seed_from_u64(1);
+        let tiny = TableRegion {
+            x: [0.0, 0.2],
+            y: [0.0, 0.2],
+            min_gap_m: 0.0,
+        };
+        assert!(sample_layout(&mut rng, &[0.09, 0.09, 0.09], &tiny).is_none());
+        assert!(sample_layout(&mut rng, &[0.2], &tiny).is_none());
+    }
+
+    #[test]
+    fn validity_check_catches_overlap() {
+        let radii = [0.05, 0.05];
+        assert!(layout_is_valid(&[[0.5, 0.0], [0.58, 0.0]], &radii, &region()).is_err());
+        assert!(layout_is_valid(&[[0.5, 0.0], [0.65, 0.0]], &radii, &region()).is_ok());
+    }
+
+    const SUITE: &str = r#"
+name: t
+seed: 5
+table: { x: [0.36, 0.9], y: [-0.45, 0.45] }
+clutter:
+  count: [1, 2]
+  pool:
+    - { kind: cup }
+    - { kind: bun }
+    - { kind: bin }
+groups:
+  - category: cups
+    cases: 4
+    lookalikes:
+      - { kind: cup, pattern: checker }
+      - { kind: cup, pattern: dots }
+"#;
+
+    #[test]
+    fn sampled_cases_are_deterministic_balanced_and_clutter_is_no_lookalike() {
+        let suite: Suite = serde_yaml::from_str(SUITE).expect("parses");
+        suite.validate().expect("valid");
+        let group = &suite.groups[0];
+        let mut targets = Vec::new();
+        for i in 0..4 {
+            let a = suite
+                .sample(group, i, &mut suite.case_rng(0, i))
+                .expect("case");
+            let b = suite
+                .sample(group, i, &mut suite.case_rng(0, i))
+                .expect("case");
+            assert_eq!(a.objects, b.objects);
+            assert_eq!(a.sim_seed, b.sim_seed);
+            assert!((3..=4).contains(&a.objects.len()));
+            assert!(a.objects[2..].iter().all(|o| o.kind != ObjectKind::Cup));
+            let radii: Vec<f64> = a.objects.iter().map(|o| footprint_radius(o.kind)).collect();
+            let pos: Vec<[f64; 2]> = a.objects.iter().map(|o| o.pos).collect();
+            layout_is_valid(&pos, &radii, &suite.table).expect("valid");
+            assert_eq!(a.distractors.len(), 1);
+            targets.push(a.target);
+        }
+        assert_eq!(targets, ["cup_a", "cup_b", "cup_a", "cup_b"]);
+        let other = suite
+            .sample(group, 0, &mut suite.case_rng(0, 1))
+            .expect("case");
+        assert_ne!(
+            other.objects[0].pos,
+            suite
+                .sample(group, 0, &mut suite.case_rng(0, 0))
+                .expect("case")
+                .objects[0]
+                .pos
+        );
+    }
+
+    #[test]
+    fn unknown_keys_and_bad_parts_are_rejected() {
+        let typo = SUITE.replace("seed: 5", "seed: 5\nsede: 6");
+        assert!(serde_yaml::from_str::<Suite>(&typo).is_err());
+        let bad_part = SUITE.replace("cases: 4", "cases: 4\n    part: head");
+        let suite: Suite = serde_yaml::from_str(&bad_part).expect("parses");
+        assert!(suite.validate().is_err());
+    }
+}
