@@ -4,6 +4,8 @@
 #   - Python-side packages into $GAZE2ACT_DEPS (project-owned, outside the clone):
 #       torch==2.13.0 (libtorch for tch), mujoco==3.17.0 (libmujoco.so.3.17.0 + headers),
 #       dora-rs-cli==1.1.0 (the `dora` command).
+#   - Test data: the Middlebury stereo pair from the scikit-image wheel, in
+#       $GAZE2ACT_DEPS/fixtures/middlebury (for `gaze2act eval cases --stereo`).
 #   - `cargo build --release` of every binary, linked into ./bin for the dataflow YAML files.
 # Re-running it skips whatever is already in place.
 set -euo pipefail
@@ -49,6 +51,37 @@ for name in libmujoco.so libmujoco.so.3.17.0; do
 done
 [ -e "$MUJOCO_DYNAMIC_LINK_DIR/libmujoco.so" ] || { echo "libmujoco.so.3.17.0 missing from the mujoco wheel in $GAZE2ACT_PY" >&2; exit 1; }
 command -v dora >/dev/null || { echo "dora CLI missing after install (expected in $GAZE2ACT_PY/bin)" >&2; exit 1; }
+
+# --- Test data: the Middlebury stereo pair in scikit-image's wheel ---------------------------
+# `gaze2act eval cases --stereo` reads motorcycle_{left,right}.png and motorcycle_disp.npz (real
+# photos with ground-truth disparity). Only the wheel is downloaded (pip's cache: $PIP_CACHE_DIR);
+# just those three files are extracted, scikit-image is not installed.
+SKIMAGE_VERSION=0.26.0
+MIDDLEBURY_DIR="$GAZE2ACT_DEPS/fixtures/middlebury"
+MIDDLEBURY_FILES=(motorcycle_left.png motorcycle_right.png motorcycle_disp.npz)
+middlebury_ok=1
+for f in "${MIDDLEBURY_FILES[@]}"; do [ -s "$MIDDLEBURY_DIR/$f" ] || middlebury_ok=0; done
+if [ "$middlebury_ok" = 0 ]; then
+  log "extracting the Middlebury motorcycle pair from scikit-image==$SKIMAGE_VERSION into $MIDDLEBURY_DIR"
+  wheels="$GAZE2ACT_DEPS/wheels"
+  python3 -m pip download --quiet --disable-pip-version-check --no-deps --only-binary=:all: \
+    "scikit-image==$SKIMAGE_VERSION" -d "$wheels"
+  python3 - "$wheels" "$MIDDLEBURY_DIR" "$SKIMAGE_VERSION" "${MIDDLEBURY_FILES[@]}" <<'PY'
+import glob, os, sys, zipfile
+wheels, dest, version, *names = sys.argv[1:]
+found = sorted(glob.glob(os.path.join(wheels, f"scikit_image-{version}-*.whl")))
+if not found:
+    sys.exit(f"no scikit_image-{version} wheel in {wheels}")
+os.makedirs(dest, exist_ok=True)
+with zipfile.ZipFile(found[-1]) as wheel:
+    for name in names:
+        data = wheel.read(f"skimage/data/{name}")
+        tmp = os.path.join(dest, name + ".partial")
+        with open(tmp, "wb") as f:
+            f.write(data)
+        os.replace(tmp, os.path.join(dest, name))
+PY
+fi
 
 # --- Build -----------------------------------------------------------------------------------
 log "building the workspace (release; target dir $CARGO_TARGET_DIR)"

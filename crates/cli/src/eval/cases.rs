@@ -58,6 +58,12 @@ pub struct CaseRecord {
     /// Ego-view pixel count of the target object.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub gt_ego_pixels: Option<usize>,
+    /// Robot-view pixel count of the target part (part-level cases).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub gt_part_pixels: Option<usize>,
+    /// Ego-view pixel count of the target part (part-level cases).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub gt_ego_part_pixels: Option<usize>,
 }
 
 /// Reads a cases file; blank lines are skipped, a malformed line is an error naming its number.

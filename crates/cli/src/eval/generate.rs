@@ -139,7 +139,7 @@ pub fn generate_suite(
         };
         let record = save_case(out, suite, &case_id, group, &sampled, &config, &captured)?;
         eprintln!(
-            "[{}/{}] {case_id}: gaze on {}{} at ({:.1}, {:.1}), robot mask {} px, ego mask {} px, {} resampled, {:.1} s",
+            "[{}/{}] {case_id}: gaze on {}{} at ({:.1}, {:.1}), robot mask {} px{}, ego mask {} px, {} resampled, {:.1} s",
             n + 1,
             order.len(),
             sampled.target,
@@ -151,6 +151,10 @@ pub fn generate_suite(
             record.gaze[0],
             record.gaze[1],
             record.gt_pixels.unwrap_or(0),
+            record
+                .gt_part_pixels
+                .map(|n| format!(" (part {n} px)"))
+                .unwrap_or_default(),
             record.gt_ego_pixels.unwrap_or(0),
             rejects.len(),
             case_started.elapsed().as_secs_f64()
@@ -223,6 +227,7 @@ struct Captured {
     robot_object: BinaryMask,
     robot_part: Option<BinaryMask>,
     ego_object: BinaryMask,
+    ego_part: Option<BinaryMask>,
 }
 
 fn mask_of(labels: &LabelImage, ids: &[u8]) -> Result<BinaryMask> {
@@ -279,11 +284,16 @@ fn capture(
                 .at(gaze.point)
                 .is_some_and(|id| wanted.contains(&id));
             if on_target || !accept.gaze_on_target {
+                let ego_part = part_ids
+                    .as_ref()
+                    .map(|ids| mask_of(ego_labels, ids))
+                    .transpose()?;
                 return Ok(Ok(Captured {
                     frame,
                     robot_object,
                     robot_part,
                     ego_object,
+                    ego_part,
                 }));
             }
             last_reject = Reject::GazeOffTarget;
@@ -326,6 +336,9 @@ fn save_case(
     if let Some(part) = &captured.robot_part {
         part.save_png(&dir.join("gt_part.png"))?;
     }
+    if let Some(part) = &captured.ego_part {
+        part.save_png(&dir.join("gt_ego_part.png"))?;
+    }
     let yaml = serde_yaml::to_string(config).context("serialising the scene")?;
     std::fs::write(
         dir.join("scene.yml"),
@@ -361,6 +374,8 @@ fn save_case(
         ego_size: Some([ego.width, ego.height]),
         gt_pixels: Some(captured.robot_object.area()),
         gt_ego_pixels: Some(captured.ego_object.area()),
+        gt_part_pixels: captured.robot_part.as_ref().map(BinaryMask::area),
+        gt_ego_part_pixels: captured.ego_part.as_ref().map(BinaryMask::area),
     })
 }
 

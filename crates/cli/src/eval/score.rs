@@ -444,6 +444,8 @@ mod tests {
             ego_size: None,
             gt_pixels: None,
             gt_ego_pixels: None,
+            gt_part_pixels: None,
+            gt_ego_part_pixels: None,
         }
     }
 

@@ -154,6 +154,8 @@ pub fn generate_stereo(
                 ego_size: Some([left.0, left.1]),
                 gt_pixels: None,
                 gt_ego_pixels: None,
+                gt_part_pixels: None,
+                gt_ego_part_pixels: None,
             }
         })
         .collect();

@@ -189,7 +189,6 @@ pub struct Clutter {
     pub pool: Vec<ObjectSpec>,
 }
 
-
 /// One group of cases: a set of look-alikes, one of which the gaze is on; one reported category.
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
