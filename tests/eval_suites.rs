@@ -163,6 +163,34 @@ fn part_level_slice_is_well_formed() -> Result<()> {
     check_suite("part-level.yml", true).map(drop)
 }
 
+#[test]
+fn unacceptable_samples_are_resampled_then_reported() -> Result<()> {
+    let dir = tempfile::tempdir()?;
+    let suite = dir.path().join("impossible.yml");
+    // No target can show a billion robot-view pixels: every sample is rejected.
+    std::fs::write(
+        &suite,
+        "name: impossible\nseed: 1\nsim: { g1_model: ../shared/models/unitree_g1/g1_29dof.xml }\n\
+         acceptance: { min_target_px: 1000000000, max_attempts: 2 }\n\
+         groups:\n  - { category: cups, cases: 1, lookalikes: [{ kind: cup }, { kind: cup }] }\n",
+    )?;
+    let output = Command::new(binary("gaze2act")?)
+        .args(["eval", "cases", "--suite"])
+        .arg(&suite)
+        .arg("--out")
+        .arg(dir.path().join("out"))
+        .current_dir(repo_root())
+        .output()?;
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(!output.status.success(), "{stderr}");
+    assert!(
+        stderr.contains("cups-000") && stderr.contains("robot_target_too_small_or_occluded"),
+        "{stderr}"
+    );
+    assert!(!dir.path().join("out/cases.jsonl").exists());
+    Ok(())
+}
+
 fn middlebury() -> PathBuf {
     let deps = std::env::var_os("GAZE2ACT_DEPS").map_or_else(
         || {

@@ -23,6 +23,9 @@ pub struct GenerationReport {
     pub cases: usize,
     /// Samples that were rejected and redrawn, by reason.
     pub resampled: BTreeMap<String, usize>,
+    /// Frames after the trigger frame that were skipped because their gaze sample was no usable
+    /// fixation on the target (the next frame was tried).
+    pub fixation_retries: usize,
     pub seconds: f64,
     pub seconds_per_case: f64,
     /// Whether the G1 robot was in the scenes (`false`: the robot camera on a fixed mount).
@@ -116,7 +119,7 @@ pub fn generate_suite(
             let mut scene = SimScene::load(&config)
                 .with_context(|| format!("{case_id}: loading the sim scene"))?;
             report.g1 = scene.g1_model().is_some();
-            match capture(&mut scene, suite, &sampled)? {
+            match capture(&mut scene, suite, &sampled, &mut report.fixation_retries)? {
                 Ok(captured) => {
                     kept = Some((sampled, config, captured));
                     break;
@@ -240,6 +243,7 @@ fn capture(
     scene: &mut SimScene,
     suite: &Suite,
     sampled: &SampledCase,
+    retries: &mut usize,
 ) -> Result<Result<Captured, Reject>> {
     let accept = &suite.acceptance;
     let object_ids = scene.labels().ids_for(&sampled.target);
@@ -301,6 +305,7 @@ fn capture(
             last_reject = Reject::NoFixation;
         }
         extra += 1;
+        *retries += 1;
         if extra > suite.sim.max_extra_frames {
             break;
         }

@@ -117,10 +117,11 @@ fn run_cases(args: CasesArgs) -> Result<()> {
         std::fs::write(&report_path, serde_json::to_string_pretty(&report)?)
             .with_context(|| format!("writing {}", report_path.display()))?;
         eprintln!(
-            "generated {} cases in {:.1} s ({:.2} s per case); resampled: {}{}",
+            "generated {} cases in {:.1} s ({:.2} s per case); {} fixation retries; resampled: {}{}",
             report.cases,
             report.seconds,
             report.seconds_per_case,
+            report.fixation_retries,
             if report.resampled.is_empty() {
                 "none".to_owned()
             } else {

@@ -294,6 +294,12 @@ fn score_answer(dir: &Path, case: &CaseRecord, score: &mut CaseScore) -> Result<
     let object = answer
         .as_object()
         .ok_or_else(|| format!("out_json {} is not a JSON object", case.out_json))?;
+    if let Some(error) = object.get("error").filter(|e| !e.is_null()) {
+        let error = error
+            .as_str()
+            .map_or_else(|| error.to_string(), str::to_owned);
+        return Err(format!("ground refused: {error}"));
+    }
     score.score = object.get("score").and_then(Value::as_f64);
     score.margin = object.get("margin").and_then(Value::as_f64);
     if object.get("ambiguous").and_then(Value::as_bool) == Some(true) {
@@ -526,6 +532,13 @@ mod tests {
             s.failure
                 .as_deref()
                 .is_some_and(|r| r.contains("missing out_mask"))
+        );
+
+        f.answer("refused", r#"{"error":"gaze outside the ego image"}"#, None);
+        let s = f.score("refused");
+        assert_eq!(
+            s.failure.as_deref(),
+            Some("ground refused: gaze outside the ego image")
         );
 
         f.answer("garbage", "{not json", Some(&mask(0..2)));
