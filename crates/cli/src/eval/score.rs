@@ -43,9 +43,12 @@ pub struct CaseScore {
     /// Predicted point inside `gt_part_mask` (cases with one).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub part_hit: Option<bool>,
-    /// Distance from the predicted point to `gt_point`, pixels (cases with both).
+    /// Distance from the predicted point to `gt_point`, pixels (answered cases with both).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub point_error_px: Option<f64>,
+    /// The same, also for a point given with `ambiguous: true`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub point_error_any_px: Option<f64>,
     /// The predicted point.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub point: Option<[f64; 2]>,
@@ -86,8 +89,11 @@ pub struct Summary {
     pub abstained: usize,
     /// Part accuracy over the cases with `gt_part_mask`.
     pub part: Option<Ratio>,
-    /// Point error over the cases with `gt_point`.
+    /// Point error over the cases with `gt_point` (answered cases' points).
     pub point_error_px: Option<PointStats>,
+    /// Point error counting also the points of abstained (`ambiguous: true`) answers: the fine
+    /// matching's accuracy regardless of the abstention decision.
+    pub point_error_px_any: Option<PointStats>,
     pub failures: usize,
 }
 
@@ -199,8 +205,15 @@ fn summarise(pairs: &[(&CaseRecord, &CaseScore)]) -> Summary {
         .filter(|(c, _)| c.gt_point.is_some())
         .map(|(_, s)| *s)
         .collect();
-    let errors: Vec<f64> = with_point.iter().filter_map(|s| s.point_error_px).collect();
-    let point_error_px = (!with_point.is_empty()).then(|| point_stats(&errors, with_point.len()));
+    let stats =
+        |errors: Vec<f64>| (!with_point.is_empty()).then(|| point_stats(&errors, with_point.len()));
+    let point_error_px = stats(with_point.iter().filter_map(|s| s.point_error_px).collect());
+    let point_error_px_any = stats(
+        with_point
+            .iter()
+            .filter_map(|s| s.point_error_any_px)
+            .collect(),
+    );
     Summary {
         cases: pairs.len(),
         intent: ratio(intent_hits, with_mask.len()),
@@ -211,6 +224,7 @@ fn summarise(pairs: &[(&CaseRecord, &CaseScore)]) -> Summary {
             .count(),
         part: ratio(part_hits, with_part.len()),
         point_error_px,
+        point_error_px_any,
         failures: pairs
             .iter()
             .filter(|(_, s)| s.outcome == Outcome::Failed)
@@ -269,6 +283,7 @@ pub fn score_case(dir: &Path, case: &CaseRecord) -> CaseScore {
         intent_hit: case.gt_mask.as_ref().map(|_| false),
         part_hit: case.gt_part_mask.as_ref().map(|_| false),
         point_error_px: None,
+        point_error_any_px: None,
         point: None,
         score: None,
         margin: None,
@@ -304,6 +319,11 @@ fn score_answer(dir: &Path, case: &CaseRecord, score: &mut CaseScore) -> Result<
     score.margin = object.get("margin").and_then(Value::as_f64);
     if object.get("ambiguous").and_then(Value::as_bool) == Some(true) {
         score.outcome = Outcome::Abstained;
+        // An abstention is a miss; a point it still gave is kept for `point_error_px_any`.
+        score.point = parse_point(object.get("point")).ok().flatten();
+        if let (Some(gt), Some(p)) = (case.gt_point, score.point) {
+            score.point_error_any_px = Some((p[0] - gt[0]).hypot(p[1] - gt[1]));
+        }
         return Ok(());
     }
     let point =
@@ -331,7 +351,9 @@ fn score_answer(dir: &Path, case: &CaseRecord, score: &mut CaseScore) -> Result<
         score.part_hit = Some(point.is_some_and(|p| gt.contains_point(p)));
     }
     if let (Some(gt), Some(p)) = (case.gt_point, point) {
-        score.point_error_px = Some((p[0] - gt[0]).hypot(p[1] - gt[1]));
+        let error = (p[0] - gt[0]).hypot(p[1] - gt[1]);
+        score.point_error_px = Some(error);
+        score.point_error_any_px = Some(error);
     }
     score.outcome = Outcome::Answered;
     Ok(())
@@ -342,9 +364,16 @@ pub fn render_table(report: &Report) -> String {
     use std::fmt::Write;
     let mut out = String::new();
     let _ = writeln!(out, "cases: {}", report.cases_file);
+    let width = report
+        .categories
+        .iter()
+        .map(|c| c.category.len())
+        .max()
+        .unwrap_or(0)
+        .max("category".len());
     let _ = writeln!(
         out,
-        "{:<24} {:>5}  {:>14}  {:>8}  {:>8}  {:>14}  {:>24}  {:>8}",
+        "{:<width$} {:>5}  {:>14}  {:>8}  {:>8}  {:>14}  {:>24}  {:>8}",
         "category",
         "cases",
         "intent acc",
@@ -381,7 +410,7 @@ pub fn render_table(report: &Report) -> String {
         );
         let _ = writeln!(
             out,
-            "{:<24} {:>5}  {:>14}  {:>8}  {:>8}  {:>14}  {:>24}  {:>8}",
+            "{:<width$} {:>5}  {:>14}  {:>8}  {:>8}  {:>14}  {:>24}  {:>8}",
             name,
             s.cases,
             ratio(s.intent),
@@ -601,18 +630,24 @@ mod tests {
         stereo.gt_part_mask = None;
         stereo.gt_point = Some([3.5, 2.5]);
         f.answer("st", r#"{"point":[0.5,2.5],"ambiguous":false}"#, None);
+        cases.push(stereo.clone());
+        stereo.case = "st2".to_owned();
+        stereo.out_json = "pred/st2.json".to_owned();
+        f.answer("st2", r#"{"point":[3.5,3.5],"ambiguous":true}"#, None);
         cases.push(stereo);
         let file = write_cases(f.dir.path(), &cases).expect("cases");
         let report = score_file(&file).expect("report");
         let o = &report.overall;
-        assert_eq!(o.cases, 4);
+        assert_eq!(o.cases, 5);
         assert_eq!(o.intent, ratio(1, 3));
-        assert_eq!(o.abstained, 1);
+        assert_eq!(o.abstained, 2);
         assert_eq!(o.failures, 1);
         assert!((o.mean_iou.expect("iou") - 1.0 / 3.0).abs() < 1e-12);
         assert_eq!(o.part, ratio(1, 3));
         let p = o.point_error_px.expect("points");
-        assert_eq!((p.n, p.missing, p.median), (1, 0, Some(3.0)));
+        assert_eq!((p.n, p.missing, p.median), (1, 1, Some(3.0)));
+        let any = o.point_error_px_any.expect("points");
+        assert_eq!((any.n, any.missing, any.mean), (2, 0, Some(2.0)));
         assert_eq!(report.categories.len(), 2);
         assert_eq!(report.categories[1].summary.intent, None);
         assert_eq!(report.failures.len(), 1);
