@@ -6,11 +6,13 @@
 //! - `gaze2act bench replay` — measure the record/replay path without dora.
 //! - `gaze2act render` — draw the visual prompt of a mask (and fixation) onto an image.
 //! - `gaze2act bench render` — time the prompt renderer on a synthetic frame.
+//! - `gaze2act eval cases|score` — make grounding evaluation cases and score `ground`'s answers.
 
 mod bench_cmd;
 mod bench_render;
 mod bench_timing;
 mod ground_cmd;
+mod eval;
 mod recording_cmd;
 mod render_cmd;
 
@@ -37,6 +39,8 @@ enum Command {
     Bench(bench_cmd::BenchArgs),
     /// Draw the visual prompt (contour, heatmap) of a mask and fixation onto an image file.
     Render(render_cmd::RenderArgs),
+    /// Evaluate cross-view gaze grounding: make cases (sim suites, Middlebury stereo), score answers.
+    Eval(eval::EvalArgs),
 }
 
 fn main() -> std::process::ExitCode {
@@ -51,6 +55,7 @@ fn main() -> std::process::ExitCode {
         Command::Bench(args) => bench_cmd::run(args),
         Command::Ground(args) => ground_cmd::run(args),
         Command::Render(args) => render_cmd::run(args),
+        Command::Eval(args) => eval::run(args),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,
