@@ -11,8 +11,8 @@
 mod bench_cmd;
 mod bench_render;
 mod bench_timing;
-mod ground_cmd;
 mod eval;
+mod ground_cmd;
 mod recording_cmd;
 mod render_cmd;
 
