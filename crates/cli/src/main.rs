@@ -1,7 +1,8 @@
 //! `gaze2act`: the offline tools of the gaze2act system.
 //!
 //! One verb per job, each with examples in its `--help`:
-//! - `gaze2act recording info|frames` — inspect MCAP recordings.
+//! - `gaze2act recording info|frames|report` — inspect MCAP recordings; report what the
+//!   perception stages did in one.
 //! - `gaze2act ground` — ground a gaze point in the robot view (one case or a batch).
 //! - `gaze2act bench replay` — measure the record/replay path without dora.
 //! - `gaze2act render` — draw the visual prompt of a mask (and fixation) onto an image.
@@ -15,6 +16,7 @@ mod eval;
 mod ground_cmd;
 mod recording_cmd;
 mod render_cmd;
+mod report_cmd;
 
 use clap::{Parser, Subcommand};
 

@@ -37,6 +37,10 @@ pub enum RecordingCommand {
         /// Output folder (created if missing).
         dir: PathBuf,
     },
+    /// Summarise what the perception stages did in a recorded session: per trigger the
+    /// fixation, the chosen target and its match with the ground truth; per slot the tracking;
+    /// plus the ego frame with the fixation and the prompted robot frame as PNGs.
+    Report(crate::report_cmd::ReportArgs),
 }
 
 /// Runs a `recording` subcommand.
@@ -49,6 +53,7 @@ pub fn run(args: RecordingArgs) -> anyhow::Result<()> {
             Ok(())
         }
         RecordingCommand::Frames { file, topic, dir } => frames(&file, &topic, &dir),
+        RecordingCommand::Report(args) => crate::report_cmd::run(args),
     }
 }
 
