@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # The main job on its embedded default: sets up, builds, replays recordings/demo.mcap through the
-# demo dataflow (configs/demo.yml) and records what comes out under out/.
+# demo dataflow (configs/demo.yml: replayer → grounding → mask-tracker → prompt-renderer →
+# recorder) and leaves under out/ the recording plus a report a person can look at.
 set -euo pipefail
 source "$(dirname "${BASH_SOURCE[0]}")/env.sh"
 cd "$GAZE2ACT_ROOT"
@@ -11,8 +12,14 @@ rm -f out/demo-output.mcap
 echo "[demo] dora run configs/demo.yml (replaying recordings/demo.mcap)"
 dora run configs/demo.yml --stop-after 120s
 bin/gaze2act recording info out/demo-output.mcap
-bin/gaze2act recording frames out/demo-output.mcap robot_image out/frames/robot_image 2>/dev/null
+rm -rf out/report
+bin/gaze2act recording report out/demo-output.mcap --out out/report
+bin/gaze2act recording frames out/demo-output.mcap prompted_image out/frames/prompted_image 2>/dev/null
 echo
 echo "[demo] outputs:"
-echo "  out/demo-output.mcap        everything the dataflow produced (opens in Foxglove)"
-echo "  out/frames/robot_image/     the robot camera frames as PNG"
+echo "  out/demo-output.mcap                  everything the dataflow produced (opens in Foxglove)"
+echo "  out/report/summary.md, summary.json   per trigger: fixation, chosen target, score, margin,"
+echo "                                        status, match with the ground truth; per slot tracking"
+echo "  out/report/trigger-<i>-<keyword>-ego.png    the ego frame with the gaze fixation ringed"
+echo "  out/report/trigger-<i>-<keyword>-robot.png  the robot frame with the prompt, shortly after"
+echo "  out/frames/prompted_image/            every prompted robot frame as PNG"

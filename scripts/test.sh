@@ -7,6 +7,8 @@ cd "$GAZE2ACT_ROOT"
 
 echo "[test] dora validate"
 for f in dataflow.yml configs/*.yml; do
+  # Only dataflows (a top-level `nodes:` key); configs/perception.yml is a stage config.
+  grep -q '^nodes:' "$f" || continue
   dora validate --offline "$f" >/dev/null || { echo "dora validate failed for $f" >&2; exit 1; }
 done
 echo "[test] cargo test"

@@ -58,6 +58,9 @@ pub struct Tracking {
     recent: VecDeque<Recent>,
     held: VecDeque<Held>,
     waiting: Option<Waiting>,
+    /// Groundings that came for a trigger still held behind the one waited for, applied when
+    /// the held frames reach that trigger: `(targets, trigger stamp)`.
+    early: Vec<(Targets, u64)>,
     /// Ambiguous groundings, forwarded once with the next frame's targets.
     ambiguous: BTreeMap<u8, Target>,
     /// Each slot's grounding margin (the tracker does not re-score look-alikes).
@@ -75,6 +78,7 @@ impl Tracking {
             recent: VecDeque::new(),
             held: VecDeque::new(),
             waiting: None,
+            early: Vec::new(),
             ambiguous: BTreeMap::new(),
             margins: BTreeMap::new(),
             counts: Counts::default(),
@@ -150,6 +154,15 @@ impl Tracking {
         trigger_stamp_ns: Option<u64>,
         now: Instant,
     ) -> Vec<Targets> {
+        if let Some(stamp) = trigger_stamp_ns
+            && self
+                .held
+                .iter()
+                .any(|h| matches!(h, Held::Trigger(t) if t.stamp_ns == stamp))
+        {
+            self.early.push((targets.clone(), stamp));
+            return Vec::new();
+        }
         for target in &targets.targets {
             self.apply(target, targets);
         }
@@ -198,14 +211,20 @@ impl Tracking {
         while let Some(item) = self.held.pop_front() {
             match item {
                 Held::Frame(frame) => out.extend(self.process(frame)),
-                Held::Trigger(trigger) if self.sync => {
-                    self.waiting = Some(Waiting {
-                        trigger,
-                        since: now,
-                    });
-                    break;
+                Held::Trigger(trigger) => {
+                    if let Some(i) = self.early.iter().position(|(_, s)| *s == trigger.stamp_ns) {
+                        let (targets, _) = self.early.remove(i);
+                        for target in &targets.targets {
+                            self.apply(target, &targets);
+                        }
+                    } else if self.sync {
+                        self.waiting = Some(Waiting {
+                            trigger,
+                            since: now,
+                        });
+                        break;
+                    }
                 }
-                Held::Trigger(_) => {}
             }
         }
         out
@@ -453,6 +472,25 @@ mod tests {
         );
         // Not waiting any more: frames go straight through.
         assert_eq!(t.on_frame(frame(8)).len(), 1);
+    }
+
+    #[test]
+    fn a_grounding_for_a_trigger_still_held_waits_for_its_frames() {
+        let now = Instant::now();
+        let mut t = tracking(true, TrackingConfig::default());
+        t.on_frame(frame(0));
+        // A trigger whose grounding never comes, then a real one.
+        t.on_trigger(trigger(0, 1), now);
+        t.on_frame(frame(1));
+        t.on_trigger(trigger(1, 0), now);
+        t.on_frame(frame(2));
+        // The second trigger's grounding arrives first: kept until the frames reach it.
+        let g = grounded(1, 0, TargetStatus::Grounded);
+        assert!(t.on_targets(&g, Some(FRAME_NS), now).is_empty());
+        let out = t.on_timeout(now + Duration::from_secs(11));
+        assert_eq!(statuses(&out, 0), vec![None, Some(TargetStatus::Tracked)]);
+        assert_eq!(t.counts.set_on_named_frame, 1);
+        assert!(t.deadline().is_none());
     }
 
     #[test]
