@@ -76,21 +76,43 @@ pub(crate) fn choose(
     view: &RobotView,
     allowed: &[bool],
 ) -> Choice {
-    let mut scores = Vec::with_capacity(view.candidates.len());
-    let mut ref_of = Vec::with_capacity(view.candidates.len());
-    for (c, &ok) in view.candidates.iter().zip(allowed) {
-        if !ok {
-            scores.push(f32::NEG_INFINITY);
-            ref_of.push(0);
-            continue;
-        }
-        let (r, s) = refs
+    // The largest reference is the whole object (rim, body and handle of a cup); finer ones
+    // are its parts. Match the whole object, and fall back to the parts only when it matches
+    // nothing: a part alone (a white rim) looks like many things (a white bowl).
+    let score_with = |r: &Reference| -> Vec<f32> {
+        view.candidates
             .iter()
-            .enumerate()
-            .map(|(i, r)| (i, cosine(&r.feature, &c.feature)))
-            .fold((0, f32::NEG_INFINITY), |a, b| if b.1 > a.1 { b } else { a });
-        scores.push(s);
-        ref_of.push(r);
+            .zip(allowed)
+            .map(|(c, &ok)| {
+                if ok {
+                    cosine(&r.feature, &c.feature)
+                } else {
+                    f32::NEG_INFINITY
+                }
+            })
+            .collect()
+    };
+    let primary = refs.len() - 1;
+    let mut scores = score_with(&refs[primary]);
+    // Whole objects compete with whole objects: a cup's rim alone must not beat the cup.
+    let whole: Vec<f32> = scores
+        .iter()
+        .zip(&view.candidates)
+        .map(|(&s, c)| if c.maximal { s } else { f32::NEG_INFINITY })
+        .collect();
+    if whole.iter().any(|&s| s >= config.min_score) {
+        scores = whole;
+    }
+    let mut ref_of = vec![primary; scores.len()];
+    if scores.iter().all(|&s| !(s >= config.min_score)) {
+        for (i, r) in refs.iter().enumerate().take(primary) {
+            for (k, s) in score_with(r).into_iter().enumerate() {
+                if s > scores[k] {
+                    scores[k] = s;
+                    ref_of[k] = i;
+                }
+            }
+        }
     }
     let mut order: Vec<usize> = (0..scores.len()).collect();
     order.sort_by(|&a, &b| scores[b].total_cmp(&scores[a]));

@@ -84,6 +84,9 @@ pub struct LayoutConfig {
     /// Anchors are sought in an ego window this many times the gazed object's size (at least
     /// 128 px). Default 8.
     pub context_sides: u32,
+    /// Ego objects at least this similar to the gazed one are its look-alikes (assigned to the
+    /// robot look-alikes by the layout, never used as anchors). Default 0.9.
+    pub twin_min_cosine: f32,
     /// An anchor's match needs at least this cosine. Default 0.8.
     pub anchor_min_score: f32,
     /// … and this margin to its own runner-up. Default 0.04.
@@ -91,17 +94,14 @@ pub struct LayoutConfig {
     /// An anchor's size may change between the views by at most this factor more (or less)
     /// than the gazed object's did. Default 3.
     pub max_scale_change: f32,
-    /// Fewest anchors that agree (inliers) to trust the transform. Default 3.
+    /// Fewest points (anchors plus assigned look-alikes) a layout fit needs. Default 3.
     pub min_anchors: usize,
-    /// RANSAC inlier distance as a fraction of the robot image diagonal. Default 0.06.
+    /// Residuals are truncated at this fraction of the robot image diagonal (a wrong anchor
+    /// costs at most that much). Default 0.06.
     pub inlier_frac: f32,
-    /// RANSAC iterations. Default 300.
-    pub ransac_iterations: usize,
-    /// The winner must be this much closer to the predicted position than the runner-up
-    /// (distance ratio). Default 0.6.
+    /// The best assignment's fitting cost must be at most this fraction of the best cost that
+    /// assigns the gazed object elsewhere. Default 0.6.
     pub decisive_ratio: f32,
-    /// … and within this fraction of the robot image diagonal of it. Default 0.2.
-    pub max_error_frac: f32,
 }
 
 impl Default for LayoutConfig {
@@ -109,14 +109,13 @@ impl Default for LayoutConfig {
         Self {
             enabled: true,
             context_sides: 8,
+            twin_min_cosine: 0.9,
             anchor_min_score: 0.8,
             anchor_margin: 0.04,
             max_scale_change: 3.0,
             min_anchors: 3,
             inlier_frac: 0.06,
-            ransac_iterations: 300,
             decisive_ratio: 0.6,
-            max_error_frac: 0.2,
         }
     }
 }

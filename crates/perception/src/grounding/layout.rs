@@ -2,15 +2,13 @@
 //! cups apart, but where they stand relative to the rest of the scene can.
 //!
 //! Other objects matched confidently between the views (mutual best matches with a clear margin)
-//! are anchors. A RANSAC affine transform fitted to the anchors' centroids maps the gazed ego
-//! object into the robot view; the look-alike nearest to that prediction wins if it is clearly
-//! nearer than the others.
+//! are anchors. Each hypothesis assigns the gazed object and its ego look-alikes to the robot
+//! look-alikes; a robust similarity transform fitted to those pairs and the anchors scores how
+//! well the hypothesis explains the scene. The gazed object's assignment in a clearly best
+//! hypothesis wins.
 
 use gaze2act_messages::{PixelBox, PixelPoint};
 use image::RgbImage;
-use nalgebra::{DMatrix, Matrix2x3, Vector2};
-use rand::{Rng, SeedableRng};
-use rand_chacha::ChaCha8Rng;
 
 use super::coarse::{Choice, Reference};
 use super::{Grounder, RobotView, same_object};
@@ -155,8 +153,38 @@ pub(crate) fn break_tie(
                 .collect()
         })
         .collect();
+    // Ego look-alikes of the gazed object: they are the ones the layout must tell apart, so
+    // they are not anchors.
+    let ref_feature = ego_map.masked_mean(&crop_ref, g.config().min_cell_coverage);
+    let ref_area = crop_ref.area().max(1) as f32;
+    let mut ego_twins: Vec<usize> = Vec::new();
+    if let Some(rf) = &ref_feature {
+        let mut by_score: Vec<(usize, f32)> = ego_objects
+            .iter()
+            .enumerate()
+            .filter(|(_, (_, _, m))| (0.4..=2.5).contains(&(m.area() as f32 / ref_area)))
+            .map(|(i, (_, f, _))| (i, cosine(rf, f)))
+            .filter(|&(_, c)| c >= config.twin_min_cosine)
+            .collect();
+        by_score.sort_by(|a, b| b.1.total_cmp(&a.1));
+        for (i, _) in by_score {
+            if ego_twins.len() < MAX_LOOK_ALIKES - 1
+                && ego_twins
+                    .iter()
+                    .all(|&j| !same_object(ego_objects[i].2, ego_objects[j].2, same_iou))
+            {
+                ego_twins.push(i);
+            }
+        }
+    }
     let mut pairs: Vec<(PixelPoint, PixelPoint)> = Vec::new();
     for (e, row) in sims.iter().enumerate() {
+        if ego_twins
+            .iter()
+            .any(|&t| same_object(ego_objects[t].2, ego_objects[e].2, same_iou))
+        {
+            continue;
+        }
         let Some((j, &s)) = row.iter().enumerate().max_by(|a, b| a.1.total_cmp(b.1)) else {
             continue;
         };
@@ -188,69 +216,213 @@ pub(crate) fn break_tie(
         }
     }
     dedupe_pairs(&mut pairs);
+    let anchors = pairs;
     tracing::debug!(
         "layout anchors (ego → robot): {:?}",
-        pairs
+        anchors
             .iter()
             .map(|(e, r)| format!("({:.0},{:.0})→({:.0},{:.0})", e.u, e.v, r.u, r.v))
             .collect::<Vec<_>>()
     );
     let diagonal = ((view.width as f32).powi(2) + (view.height as f32).powi(2)).sqrt();
-    let Some((transform, inliers)) = ransac_affine(
-        &pairs,
-        config.inlier_frac * diagonal,
-        config.ransac_iterations,
-    ) else {
+    // Each hypothesis assigns the gazed object, and its ego look-alikes, to distinct robot
+    // look-alikes; the view-to-view similarity fitted to those pairs plus the anchors must
+    // then explain every pair. The layout decides when one assignment of the gazed object
+    // explains the scene clearly better than any other.
+    let group: Vec<PixelPoint> = std::iter::once(ref_centroid)
+        .chain(ego_twins.iter().map(|&i| ego_objects[i].0))
+        .collect();
+    let targets: Vec<(usize, PixelPoint)> = choice
+        .look_alikes
+        .iter()
+        .take(MAX_LOOK_ALIKES)
+        .map(|&k| (k, view.candidates[k].centroid))
+        .collect();
+    let tau = config.inlier_frac * diagonal;
+    let mut best_by_target: Vec<(usize, f32, usize)> = Vec::new();
+    for (t_index, &(k, robot_point)) in targets.iter().enumerate() {
+        let mut best = f32::INFINITY;
+        let mut best_points = 0;
+        let mut used = vec![false; targets.len()];
+        used[t_index] = true;
+        let mut assigned = vec![(ref_centroid, robot_point)];
+        assign_twins(
+            &group[1..],
+            &targets,
+            &mut used,
+            &mut assigned,
+            &mut |pairs: &[(PixelPoint, PixelPoint)], unassigned: usize| {
+                let all: Vec<_> = pairs.iter().chain(&anchors).copied().collect();
+                if all.len() < 2 {
+                    return;
+                }
+                let Some(cost) = similarity_cost(&all, tau) else {
+                    return;
+                };
+                let cost = cost + unassigned as f32 * tau * tau;
+                if cost < best {
+                    best = cost;
+                    best_points = all.len();
+                }
+            },
+        );
+        if best.is_finite() {
+            best_by_target.push((k, best, best_points));
+        }
+    }
+    best_by_target.sort_by(|a, b| a.1.total_cmp(&b.1));
+    let Some(&(chosen, cost, points)) = best_by_target.first() else {
         return TieBreak::Failed(format!(
-            "{} anchors are too few or degenerate for a transform",
-            pairs.len()
+            "{} anchors and {} ego look-alikes give fewer than 2 points to fit",
+            anchors.len(),
+            ego_twins.len()
         ));
     };
-    if inliers < config.min_anchors {
+    let runner_up = best_by_target.get(1).map_or(f32::INFINITY, |b| b.1);
+    let rms = |c: f32| (c / points.max(1) as f32).sqrt();
+    tracing::debug!(
+        "layout: {} anchors, ego group {:?}, robot look-alikes {:?}, costs {:?}",
+        anchors.len(),
+        group
+            .iter()
+            .map(|p| (p.u as i32, p.v as i32))
+            .collect::<Vec<_>>(),
+        targets
+            .iter()
+            .map(|(_, p)| (p.u as i32, p.v as i32))
+            .collect::<Vec<_>>(),
+        best_by_target
+            .iter()
+            .map(|b| (b.0, rms(b.1)))
+            .collect::<Vec<_>>()
+    );
+    if points < config.min_anchors {
         return TieBreak::Failed(format!(
-            "only {inliers} of {} anchors agree on a transform (need {})",
-            pairs.len(),
+            "only {points} points (anchors + look-alikes) to fit the layout (need {})",
             config.min_anchors
         ));
     }
-    let predicted = apply(&transform, ref_centroid);
-    tracing::debug!(
-        "layout: {inliers} inliers, gazed ego object at ({:.0}, {:.0}) → robot ({:.0}, {:.0})",
-        ref_centroid.u,
-        ref_centroid.v,
-        predicted.u,
-        predicted.v
-    );
-    let mut dists: Vec<(usize, f32)> = choice
-        .look_alikes
-        .iter()
-        .map(|&t| {
-            let c = view.candidates[t].centroid;
-            (
-                t,
-                ((c.u - predicted.u).powi(2) + (c.v - predicted.v).powi(2)).sqrt(),
-            )
-        })
-        .collect();
-    dists.sort_by(|a, b| a.1.total_cmp(&b.1));
-    let (chosen, error_px) = dists[0];
-    let runner_up_px = dists.get(1).map_or(f32::INFINITY, |d| d.1);
-    if error_px > config.max_error_frac * diagonal {
+    if !(cost <= config.decisive_ratio * runner_up && runner_up - cost >= 0.5 * tau * tau) {
         return TieBreak::Failed(format!(
-            "the prediction is {error_px:.0} px from the nearest look-alike (> {:.0} px)",
-            config.max_error_frac * diagonal
-        ));
-    }
-    if error_px > config.decisive_ratio * runner_up_px {
-        return TieBreak::Failed(format!(
-            "the prediction is {error_px:.0} px from one look-alike and {runner_up_px:.0} px from another: not decisive"
+            "the best assignment fits with {:.0} px rms and the next with {:.0} px: not decisive",
+            rms(cost),
+            rms(runner_up)
         ));
     }
     TieBreak::Layout {
         chosen,
-        anchors: inliers,
-        error_px,
-        runner_up_px,
+        anchors: points,
+        error_px: rms(cost),
+        runner_up_px: rms(runner_up),
+    }
+}
+
+/// Most robot look-alikes and ego look-alikes a layout hypothesis enumerates.
+const MAX_LOOK_ALIKES: usize = 5;
+
+/// Calls `visit` with every assignment of `twins` to unused `targets` (or to none), with the
+/// pairs assigned so far and how many twins were left unassigned.
+fn assign_twins(
+    twins: &[PixelPoint],
+    targets: &[(usize, PixelPoint)],
+    used: &mut [bool],
+    assigned: &mut Vec<(PixelPoint, PixelPoint)>,
+    visit: &mut dyn FnMut(&[(PixelPoint, PixelPoint)], usize),
+) {
+    fn go(
+        twins: &[PixelPoint],
+        targets: &[(usize, PixelPoint)],
+        used: &mut [bool],
+        assigned: &mut Vec<(PixelPoint, PixelPoint)>,
+        unassigned: usize,
+        visit: &mut dyn FnMut(&[(PixelPoint, PixelPoint)], usize),
+    ) {
+        let Some((&twin, rest)) = twins.split_first() else {
+            visit(assigned, unassigned);
+            return;
+        };
+        go(rest, targets, used, assigned, unassigned + 1, visit);
+        for i in 0..targets.len() {
+            if used[i] {
+                continue;
+            }
+            used[i] = true;
+            assigned.push((twin, targets[i].1));
+            go(rest, targets, used, assigned, unassigned, visit);
+            assigned.pop();
+            used[i] = false;
+        }
+    }
+    go(twins, targets, used, assigned, 0, visit);
+}
+
+/// Fitting cost of the best similarity (rotation, uniform scale, translation) from the first
+/// points to the second: the sum of residuals² truncated at `tau`², minimised over the exact
+/// fits to every two pairs and the least-squares fit to all (a robust fit: a wrong anchor
+/// costs `tau`² and cannot bend the transform). `None` when no two first points differ.
+fn similarity_cost(pairs: &[(PixelPoint, PixelPoint)], tau: f32) -> Option<f32> {
+    let tau2 = f64::from(tau) * f64::from(tau);
+    let cost_of = |fit: Similarity| -> f64 {
+        pairs
+            .iter()
+            .map(|(e, r)| {
+                let (px, py) = fit.apply(e);
+                ((px - f64::from(r.u)).powi(2) + (py - f64::from(r.v)).powi(2)).min(tau2)
+            })
+            .sum()
+    };
+    let mut best: Option<f64> = Similarity::fit(pairs).map(cost_of);
+    for i in 0..pairs.len() {
+        for j in i + 1..pairs.len() {
+            if let Some(fit) = Similarity::fit(&[pairs[i], pairs[j]]) {
+                let c = cost_of(fit);
+                if best.is_none_or(|b| c < b) {
+                    best = Some(c);
+                }
+            }
+        }
+    }
+    best.map(|c| c as f32)
+}
+
+/// `z' = a·(z − me) + mr` on points as complex numbers.
+#[derive(Debug, Clone, Copy)]
+struct Similarity {
+    a: (f64, f64),
+    me: (f64, f64),
+    mr: (f64, f64),
+}
+
+impl Similarity {
+    /// Least squares; `None` when the first points coincide.
+    fn fit(pairs: &[(PixelPoint, PixelPoint)]) -> Option<Self> {
+        let n = pairs.len() as f64;
+        let (mut me, mut mr) = ((0.0, 0.0), (0.0, 0.0));
+        for (e, r) in pairs {
+            me = (me.0 + f64::from(e.u) / n, me.1 + f64::from(e.v) / n);
+            mr = (mr.0 + f64::from(r.u) / n, mr.1 + f64::from(r.v) / n);
+        }
+        let (mut num, mut den) = ((0.0f64, 0.0f64), 0.0f64);
+        for (e, r) in pairs {
+            let (ex, ey) = (f64::from(e.u) - me.0, f64::from(e.v) - me.1);
+            let (rx, ry) = (f64::from(r.u) - mr.0, f64::from(r.v) - mr.1);
+            // conj(e) · r
+            num = (num.0 + ex * rx + ey * ry, num.1 + ex * ry - ey * rx);
+            den += ex * ex + ey * ey;
+        }
+        (den >= 1.0).then(|| Self {
+            a: (num.0 / den, num.1 / den),
+            me,
+            mr,
+        })
+    }
+
+    fn apply(&self, p: &PixelPoint) -> (f64, f64) {
+        let (ex, ey) = (f64::from(p.u) - self.me.0, f64::from(p.v) - self.me.1);
+        (
+            self.a.0 * ex - self.a.1 * ey + self.mr.0,
+            self.a.0 * ey + self.a.1 * ex + self.mr.1,
+        )
     }
 }
 
@@ -266,124 +438,44 @@ fn dedupe_pairs(pairs: &mut Vec<(PixelPoint, PixelPoint)>) {
     *pairs = kept;
 }
 
-fn apply(t: &Matrix2x3<f64>, p: PixelPoint) -> PixelPoint {
-    let v = t * nalgebra::Vector3::new(f64::from(p.u), f64::from(p.v), 1.0);
-    PixelPoint::new(v.x as f32, v.y as f32)
-}
-
-/// Least-squares affine map from the first to the second points; `None` when degenerate.
-fn fit_affine(pairs: &[(PixelPoint, PixelPoint)]) -> Option<Matrix2x3<f64>> {
-    if pairs.len() < 3 {
-        return None;
-    }
-    let a = DMatrix::from_fn(pairs.len(), 3, |i, j| match j {
-        0 => f64::from(pairs[i].0.u),
-        1 => f64::from(pairs[i].0.v),
-        _ => 1.0,
-    });
-    // Collinear (or coincident) anchors leave the map undetermined across their line: require
-    // a spread of at least a few pixels in every direction.
-    let n = pairs.len() as f64;
-    let (mx, my) = pairs.iter().fold((0.0, 0.0), |(x, y), p| {
-        (x + f64::from(p.0.u) / n, y + f64::from(p.0.v) / n)
-    });
-    let scatter = pairs.iter().fold(nalgebra::Matrix2::zeros(), |s, p| {
-        let d = nalgebra::Vector2::new(f64::from(p.0.u) - mx, f64::from(p.0.v) - my);
-        s + d * d.transpose() / n
-    });
-    if scatter.symmetric_eigenvalues().min() < 4.0 {
-        return None;
-    }
-    let svd = a.svd(true, true);
-    let mut t = Matrix2x3::zeros();
-    for (row, coord) in [(0usize, 0u8), (1, 1)] {
-        let b = nalgebra::DVector::from_fn(pairs.len(), |i, _| {
-            f64::from(if coord == 0 {
-                pairs[i].1.u
-            } else {
-                pairs[i].1.v
-            })
-        });
-        let x = svd.solve(&b, 1e-9).ok()?;
-        for j in 0..3 {
-            t[(row, j)] = x[j];
-        }
-    }
-    Some(t)
-}
-
-/// RANSAC over minimal 3-point fits, refit on the inliers. Deterministic (fixed seed).
-fn ransac_affine(
-    pairs: &[(PixelPoint, PixelPoint)],
-    inlier_px: f32,
-    iterations: usize,
-) -> Option<(Matrix2x3<f64>, usize)> {
-    if pairs.len() < 3 {
-        return None;
-    }
-    let residual = |t: &Matrix2x3<f64>, (a, b): &(PixelPoint, PixelPoint)| {
-        let p = apply(t, *a);
-        Vector2::new(f64::from(p.u - b.u), f64::from(p.v - b.v)).norm() as f32
-    };
-    let mut rng = ChaCha8Rng::seed_from_u64(0x6a7e);
-    let mut best: Option<(Matrix2x3<f64>, Vec<usize>)> = None;
-    let n = pairs.len();
-    for _ in 0..iterations.max(1) {
-        let i = rng.random_range(0..n);
-        let j = rng.random_range(0..n);
-        let k = rng.random_range(0..n);
-        if i == j || j == k || i == k {
-            continue;
-        }
-        let Some(t) = fit_affine(&[pairs[i], pairs[j], pairs[k]]) else {
-            continue;
-        };
-        let inliers: Vec<usize> = (0..n)
-            .filter(|&m| residual(&t, &pairs[m]) <= inlier_px)
-            .collect();
-        if best.as_ref().is_none_or(|(_, b)| inliers.len() > b.len()) {
-            best = Some((t, inliers));
-        }
-    }
-    let (t, inliers) = best?;
-    let subset: Vec<_> = inliers.iter().map(|&i| pairs[i]).collect();
-    let refined = fit_affine(&subset).unwrap_or(t);
-    let count = (0..n)
-        .filter(|&m| residual(&refined, &pairs[m]) <= inlier_px)
-        .count();
-    Some((refined, count.max(inliers.len())))
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
 
     #[test]
-    fn ransac_recovers_a_rotation_with_an_outlier() {
-        // 180° rotation about (100, 80) plus a shift, as between facing views.
-        let map = |p: PixelPoint| PixelPoint::new(200.0 - p.u + 30.0, 160.0 - p.v + 10.0);
-        let mut pairs: Vec<_> = [(10.0, 20.0), (150.0, 30.0), (60.0, 140.0), (120.0, 100.0)]
+    fn similarity_explains_a_rotated_constellation_and_not_a_swap() {
+        // 180° rotation plus shift and scale, as between facing views.
+        let map = |u: f32, v: f32| PixelPoint::new(400.0 - 1.5 * u, 300.0 - 1.5 * v);
+        let ego = [(10.0, 20.0), (60.0, 25.0), (110.0, 20.0), (60.0, 90.0)];
+        let right: Vec<_> = ego
             .iter()
-            .map(|&(u, v)| (PixelPoint::new(u, v), map(PixelPoint::new(u, v))))
+            .map(|&(u, v)| (PixelPoint::new(u, v), map(u, v)))
             .collect();
-        pairs.push((PixelPoint::new(80.0, 80.0), PixelPoint::new(5.0, 5.0)));
-        let (t, inliers) = ransac_affine(&pairs, 3.0, 200).unwrap();
-        assert_eq!(inliers, 4);
-        let p = apply(&t, PixelPoint::new(40.0, 50.0));
-        let q = map(PixelPoint::new(40.0, 50.0));
-        assert!((p.u - q.u).abs() < 0.1 && (p.v - q.v).abs() < 0.1);
+        assert!(similarity_cost(&right, 30.0).unwrap() < 1e-3);
+        let mut swapped = right.clone();
+        swapped.swap(0, 2);
+        let (a, b) = (swapped[0].1, swapped[2].1);
+        swapped[0].1 = b;
+        swapped[2].1 = a;
+        assert!(similarity_cost(&swapped, 30.0).unwrap() > 100.0);
     }
 
     #[test]
-    fn collinear_anchors_are_degenerate() {
-        let pairs: Vec<_> = (0..4)
-            .map(|i| {
-                (
-                    PixelPoint::new(i as f32 * 10.0, i as f32 * 10.0),
-                    PixelPoint::new(i as f32, 0.0),
-                )
-            })
-            .collect();
-        assert!(fit_affine(&pairs).is_none());
+    fn enumerates_every_assignment() {
+        let twins = [PixelPoint::new(0.0, 0.0), PixelPoint::new(1.0, 0.0)];
+        let targets = [
+            (7, PixelPoint::new(0.0, 0.0)),
+            (8, PixelPoint::new(1.0, 1.0)),
+        ];
+        let mut count = 0;
+        assign_twins(
+            &twins,
+            &targets,
+            &mut [false, false],
+            &mut Vec::new(),
+            &mut |_, _| count += 1,
+        );
+        // Each twin: unassigned or one of the free targets → 1 + 2 + 2 + 2 (both assigned).
+        assert_eq!(count, 7);
     }
 }

@@ -41,6 +41,8 @@ pub struct Candidate {
     pub feature: Vec<f32>,
     pub centroid: PixelPoint,
     pub area: usize,
+    /// Not inside a larger candidate: a whole object rather than one of its parts.
+    pub maximal: bool,
 }
 
 /// A robot frame prepared for grounding: features and candidates, computed once per frame.
@@ -140,9 +142,19 @@ impl Grounder {
                     feature,
                     centroid,
                     area,
+                    maximal: true,
                 })
             })
             .collect::<Vec<_>>();
+        let mut candidates = candidates;
+        for i in 0..candidates.len() {
+            let inside_larger = candidates.iter().enumerate().any(|(j, d)| {
+                j != i
+                    && d.area as f32 > 1.2 * candidates[i].area as f32
+                    && candidates[i].mask.fraction_inside(&d.mask) > 0.9
+            });
+            candidates[i].maximal = !inside_larger;
+        }
         tracing::debug!(
             "robot view: features {:.1?}, {} candidates {:.1?}",
             t_features,
