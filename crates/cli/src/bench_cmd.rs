@@ -36,11 +36,18 @@ enum Bench {
     ///
     /// Example: gaze2act bench render --size 640x480 --iters 500 --mode contour+heatmap --save-case /tmp/render-case
     Render(crate::bench_render::RenderBenchArgs),
+    /// Time of following one slot's mask into one frame (`MaskTracker::update`), on a moving
+    /// sequence made from a rendered simulated robot frame; one JSON line on stdout
+    /// (`{"stage":"track",..}`), the case, a tracking check and the machine on stderr.
+    ///
+    /// Example: gaze2act bench track --size 640x480 --iters 300
+    Track(crate::bench_track::TrackBenchArgs),
 }
 
 pub fn run(args: BenchArgs) -> Result<()> {
     match args.bench {
         Bench::Render(args) => crate::bench_render::run(args),
+        Bench::Track(args) => crate::bench_track::run(args),
         Bench::Replay {
             frames,
             width,

@@ -10,6 +10,7 @@
 mod bench_cmd;
 mod bench_render;
 mod bench_timing;
+mod bench_track;
 mod ground_cmd;
 mod recording_cmd;
 mod render_cmd;

@@ -195,37 +195,47 @@ pub(super) fn search_all(
             )
             .1;
         }
-        let mut result = refine_shift(
+        let result = refine_shift(
             &levels[fine],
             &plan.samples[fine],
             pose,
             tolerance,
             &penalty,
         );
-        if q.scale_step > 0.0 {
-            let base = result.1;
-            for k in [-2.0f32, -1.0, 1.0, 2.0] {
-                let scaled = Pose {
-                    s: start.s * (1.0 + q.scale_step / 2.0).powf(k),
-                    ..base
-                };
-                let r = refine_shift(
-                    &levels[fine],
-                    &plan.samples[fine],
-                    scaled,
-                    tolerance,
-                    &penalty,
-                );
-                if r.0 < result.0 {
-                    result = r;
-                }
-            }
-        }
         if !q.excluded(result.1) {
             out.push(result);
         }
     }
     out.sort_by(|a, b| a.0.total_cmp(&b.0));
+    // Scales around the start's for the winner only: the cheapest first, then its shifts.
+    if q.scale_step > 0.0
+        && let Some(first) = out.first_mut()
+    {
+        let base = first.1;
+        let mut best = *first;
+        for k in [-2.0f32, -1.0, 1.0, 2.0] {
+            let p = Pose {
+                s: start.s * (1.0 + q.scale_step / 2.0).powf(k),
+                ..base
+            };
+            let c = evaluate(&levels[fine], &plan.samples[fine], p, tolerance).0 + penalty(p);
+            if c < best.0 {
+                best = (c, p);
+            }
+        }
+        if best.1.s != base.s {
+            best = refine_shift(
+                &levels[fine],
+                &plan.samples[fine],
+                best.1,
+                tolerance,
+                &penalty,
+            );
+        }
+        if best.0 < first.0 && !q.excluded(best.1) {
+            *first = best;
+        }
+    }
     out.into_iter()
         .map(|(_, pose)| Match {
             pose,

@@ -9,6 +9,7 @@ use image::RgbImage;
 #[derive(Debug, Clone)]
 pub(super) struct Level {
     pub f: u32,
+    inv_f: f32,
     pub x0: i64,
     pub y0: i64,
     pub w: usize,
@@ -20,15 +21,18 @@ impl Level {
     /// The block holding full-resolution point `(x, y)`, if inside the window.
     #[inline]
     pub fn at(&self, x: f32, y: f32) -> Option<[f32; 3]> {
-        let f = self.f as f32;
-        let i = (x / f).floor() as i64 - self.x0;
-        let j = (y / f).floor() as i64 - self.y0;
+        // floor() through truncation of a positive value: much cheaper than libm's floorf.
+        let i = (x * self.inv_f + FLOOR_BIAS) as i64 - FLOOR_BIAS as i64 - self.x0;
+        let j = (y * self.inv_f + FLOOR_BIAS) as i64 - FLOOR_BIAS as i64 - self.y0;
         if i < 0 || j < 0 || i >= self.w as i64 || j >= self.h as i64 {
             return None;
         }
         Some(self.data[j as usize * self.w + i as usize])
     }
 }
+
+/// Added before truncating so that points left of or above the frame floor correctly too.
+const FLOOR_BIAS: f32 = 4096.0;
 
 /// Levels `0..levels` (factors 1, 2, 4, …) of `region` of `frame`, the region first grown to
 /// the coarsest block grid and clipped to the frame.
@@ -52,6 +56,7 @@ pub(super) fn pyramid(frame: &RgbImage, region: PixelBox, levels: u32) -> Vec<Le
     }
     let mut out = vec![Level {
         f: 1,
+        inv_f: 1.0,
         x0: i64::from(x0),
         y0: i64::from(y0),
         w,
@@ -88,6 +93,7 @@ fn halve(prev: &Level) -> Level {
     }
     Level {
         f: prev.f * 2,
+        inv_f: 1.0 / (prev.f * 2) as f32,
         x0: prev.x0 / 2,
         y0: prev.y0 / 2,
         w,
