@@ -11,6 +11,7 @@
 mod bench_cmd;
 mod bench_render;
 mod bench_timing;
+mod bench_track;
 mod eval;
 mod ground_cmd;
 mod recording_cmd;
