@@ -181,8 +181,10 @@ impl GraphSegmenter {
                     continue;
                 }
                 // A piece of the table or wall is not an object.
+                // (A segment that is itself background-sized stays: it may be a close-up object.)
                 if let Some(bg) = background
                     && !std::ptr::eq(bg, map)
+                    && frac < self.config.background_frac
                     && overlap(map, &c, bg, 0) as f32 > 0.7 * c.area as f32
                 {
                     continue;
