@@ -42,12 +42,17 @@ enum Bench {
     ///
     /// Example: gaze2act bench track --size 640x480 --iters 300
     Track(crate::bench_track::TrackBenchArgs),
+    /// Time of one grounding (a trigger) at 640×480, on a simulated scene's first trigger.
+    ///
+    /// Example: gaze2act bench ground --size 640x480 --iters 20
+    Ground(crate::bench_ground::GroundBenchArgs),
 }
 
 pub fn run(args: BenchArgs) -> Result<()> {
     match args.bench {
         Bench::Render(args) => crate::bench_render::run(args),
         Bench::Track(args) => crate::bench_track::run(args),
+        Bench::Ground(args) => crate::bench_ground::run(args),
         Bench::Replay {
             frames,
             width,

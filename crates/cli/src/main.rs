@@ -9,6 +9,7 @@
 //! - `gaze2act eval cases|score` — make grounding evaluation cases and score `ground`'s answers.
 
 mod bench_cmd;
+mod bench_ground;
 mod bench_render;
 mod bench_timing;
 mod bench_track;
