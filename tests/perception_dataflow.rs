@@ -487,9 +487,12 @@ fn bad_and_premature_input_is_logged_and_dropped() -> Result<()> {
     }
     let topics = by_topic(&messages);
     let count = |t: &str| topics.get(t).map_or(0, Vec::len);
-    // The premature trigger gave nothing; the demo's trigger at 1.8 s was grounded.
-    let grounded: Vec<Targets> = decode_all("targets", &topics["targets"])?;
-    assert_eq!(grounded.len(), 1, "{grounded:?}");
+    // The premature trigger is answered with no target (so the tracker need not wait for it);
+    // the demo's trigger at 1.8 s was grounded.
+    let answers: Vec<Targets> = decode_all("targets", &topics["targets"])?;
+    assert_eq!(answers.len(), 2, "{answers:?}");
+    assert!(answers[0].targets.is_empty(), "{:?}", answers[0]);
+    assert_eq!(answers[1].targets.len(), 1, "{:?}", answers[1]);
     // Every good robot frame was tracked and prompted; the bad one was dropped everywhere.
     let good_frames = count("robot_image") - 1;
     assert_eq!(count("tracked_targets"), good_frames);

@@ -89,7 +89,10 @@ pub fn run(args: GroundBenchArgs) -> Result<()> {
 fn render_trigger(args: &GroundBenchArgs) -> Result<(RgbImage, PixelPoint, RgbImage)> {
     let mut scene_config = SceneConfig::from_yaml_file(&args.scene)
         .with_context(|| format!("reading the scene {}", args.scene.display()))?;
-    (scene_config.robot_camera.width, scene_config.robot_camera.height) = args.size;
+    (
+        scene_config.robot_camera.width,
+        scene_config.robot_camera.height,
+    ) = args.size;
     scene_config.render.ego_labels = false;
     scene_config.render.robot_labels = false;
     let mut scene = SimScene::load(&scene_config).context("loading the simulated scene")?;
@@ -107,5 +110,8 @@ fn render_trigger(args: &GroundBenchArgs) -> Result<(RgbImage, PixelPoint, RgbIm
             ));
         }
     }
-    bail!("the scene {} has no trigger with a gaze sample", args.scene.display())
+    bail!(
+        "the scene {} has no trigger with a gaze sample",
+        args.scene.display()
+    )
 }

@@ -113,7 +113,7 @@ fn on_trigger(grounder: &Grounder, session: &Session, trigger: &Trigger) -> Opti
                 stamp_ns = trigger.stamp_ns,
                 "trigger not grounded: {missing}"
             );
-            return None;
+            return not_grounded(trigger, &missing.to_string());
         }
     };
     let decoded = selection
@@ -131,7 +131,7 @@ fn on_trigger(grounder: &Grounder, session: &Session, trigger: &Trigger) -> Opti
         Ok(pair) => pair,
         Err(reason) => {
             tracing::warn!(keyword, slot, "trigger not grounded: {reason}");
-            return None;
+            return not_grounded(trigger, &reason);
         }
     };
     let started = Instant::now();
@@ -139,7 +139,7 @@ fn on_trigger(grounder: &Grounder, session: &Session, trigger: &Trigger) -> Opti
         Ok(g) => g,
         Err(e) => {
             tracing::error!(keyword, slot, fixation = ?selection.fixation.point, "grounding failed: {e}");
-            return None;
+            return not_grounded(trigger, &format!("grounding failed: {e}"));
         }
     };
     let took_ms = started.elapsed().as_secs_f64() * 1e3;
@@ -170,6 +170,34 @@ fn on_trigger(grounder: &Grounder, session: &Session, trigger: &Trigger) -> Opti
         Ok(message) => Some(message),
         Err(e) => {
             tracing::error!(keyword, slot, "cannot encode the target: {e:#}");
+            None
+        }
+    }
+}
+
+/// The answer to a trigger that could not be grounded: no targets, with the trigger's
+/// `keyword`, `trigger_stamp_ns`, `slot` and the `reason`, so that downstream stages waiting
+/// for this trigger's answer go on at once instead of timing out.
+fn not_grounded(trigger: &Trigger, reason: &str) -> Option<Encoded> {
+    let empty = Targets {
+        targets: Vec::new(),
+        stamp_ns: trigger.stamp_ns,
+        frame_seq: None,
+    };
+    match empty.encode() {
+        Ok(mut message) => {
+            for (key, value) in [
+                ("keyword", Parameter::String(trigger.keyword.clone())),
+                ("trigger_stamp_ns", int(trigger.stamp_ns)),
+                ("slot", int(u64::from(trigger.slot))),
+                ("reason", Parameter::String(reason.to_owned())),
+            ] {
+                message.parameters.insert(key.into(), value);
+            }
+            Some(message)
+        }
+        Err(e) => {
+            tracing::error!("cannot encode the not-grounded answer: {e}");
             None
         }
     }

@@ -166,10 +166,15 @@ impl Tracking {
         for target in &targets.targets {
             self.apply(target, targets);
         }
-        let answers = self.waiting.as_ref().is_some_and(|w| {
-            targets.slot(w.trigger.slot).is_some()
-                && trigger_stamp_ns.is_none_or(|s| s == w.trigger.stamp_ns)
-        });
+        // The grounding's answer to the awaited trigger, grounded or not (an empty answer
+        // names the trigger it gives up on).
+        let answers = self
+            .waiting
+            .as_ref()
+            .is_some_and(|w| match trigger_stamp_ns {
+                Some(s) => s == w.trigger.stamp_ns,
+                None => targets.slot(w.trigger.slot).is_some(),
+            });
         if answers {
             self.waiting = None;
             return self.release(now);
