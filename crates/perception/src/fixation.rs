@@ -87,7 +87,7 @@ impl GazeHistory {
         if !sample.point.is_finite()
             || sample
                 .confidence
-                .is_some_and(|c| !(c >= self.config.min_confidence))
+                .is_some_and(|c| c.is_nan() || c < self.config.min_confidence)
             || self
                 .samples
                 .last()

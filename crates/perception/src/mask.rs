@@ -193,7 +193,7 @@ impl Mask {
             ys = ys.min(y);
             ye = y + 1;
         }
-        (x0 != usize::MAX).then(|| PixelBox {
+        (x0 != usize::MAX).then_some(PixelBox {
             x0: x0 as u32,
             y0: ys as u32,
             x1: x1 as u32,

@@ -68,11 +68,11 @@ fn finds_distinct_objects_across_a_facing_view() {
     let (ego, _) = render(&SCENE, 320, 320, 220.0, false);
     let (robot, masks) = render(&SCENE, 640, 480, 420.0, true);
     let grounder = Grounder::new(GroundingConfig::default()).unwrap();
-    for i in 0..4 {
+    for (i, truth) in masks.iter().enumerate().take(4) {
         let g = grounder
             .ground(&ego, ego_gaze(&SCENE, i, 320, 320, 220.0), &robot)
             .unwrap();
-        let iou = g.mask.iou(&masks[i]);
+        let iou = g.mask.iou(truth);
         assert!(
             iou >= 0.5,
             "object {i}: IoU {iou:.2}, score {:.3}, margin {:.3}",
@@ -80,7 +80,7 @@ fn finds_distinct_objects_across_a_facing_view() {
             g.margin
         );
         assert!(!g.ambiguous, "object {i}: {:?}", g.reason);
-        assert!(g.point_in_mask && masks[i].contains_point(g.point));
+        assert!(g.point_in_mask && truth.contains_point(g.point));
     }
 }
 
@@ -89,9 +89,11 @@ fn identical_twins_are_told_apart_by_the_layout() {
     let (ego, _) = render(&SCENE, 320, 320, 220.0, false);
     let (robot, masks) = render(&SCENE, 640, 480, 420.0, true);
     // Consult the layout whenever the two whites are within 0.3 of each other in appearance.
-    let mut config = GroundingConfig::default();
-    config.twin_margin = 0.3;
-    config.ambiguous_margin = 0.3;
+    let mut config = GroundingConfig {
+        twin_margin: 0.3,
+        ambiguous_margin: 0.3,
+        ..GroundingConfig::default()
+    };
     let grounder = Grounder::new(config.clone()).unwrap();
     for i in [4, 5] {
         let g = grounder

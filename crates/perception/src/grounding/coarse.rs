@@ -104,7 +104,7 @@ pub(crate) fn choose(
         scores = whole;
     }
     let mut ref_of = vec![primary; scores.len()];
-    if scores.iter().all(|&s| !(s >= config.min_score)) {
+    if scores.iter().all(|&s| s.is_nan() || s < config.min_score) {
         for (i, r) in refs.iter().enumerate().take(primary) {
             for (k, s) in score_with(r).into_iter().enumerate() {
                 if s > scores[k] {
@@ -134,7 +134,9 @@ pub(crate) fn choose(
     let margin = runner_up.map_or(1.0, |r| scores[best] - scores[r]);
     let mut look_alikes = vec![best];
     for &i in &order[1..] {
-        if !(scores[best] - scores[i] <= config.twin_margin) {
+        // (NaN and -inf scores, i.e. excluded candidates, end the list too.)
+        let gap = scores[best] - scores[i];
+        if gap.is_nan() || gap > config.twin_margin {
             break;
         }
         if distinct(i, &look_alikes) {

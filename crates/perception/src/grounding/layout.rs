@@ -320,22 +320,27 @@ pub(crate) fn break_tie(
 /// Most robot look-alikes and ego look-alikes a layout hypothesis enumerates.
 const MAX_LOOK_ALIKES: usize = 5;
 
+/// An (ego point, robot point) correspondence.
+type Pair = (PixelPoint, PixelPoint);
+/// Called with the pairs of one assignment and how many twins it left unassigned.
+type Visit<'a> = dyn FnMut(&[Pair], usize) + 'a;
+
 /// Calls `visit` with every assignment of `twins` to unused `targets` (or to none), with the
 /// pairs assigned so far and how many twins were left unassigned.
 fn assign_twins(
     twins: &[PixelPoint],
     targets: &[(usize, PixelPoint)],
     used: &mut [bool],
-    assigned: &mut Vec<(PixelPoint, PixelPoint)>,
-    visit: &mut dyn FnMut(&[(PixelPoint, PixelPoint)], usize),
+    assigned: &mut Vec<Pair>,
+    visit: &mut Visit<'_>,
 ) {
     fn go(
         twins: &[PixelPoint],
         targets: &[(usize, PixelPoint)],
         used: &mut [bool],
-        assigned: &mut Vec<(PixelPoint, PixelPoint)>,
+        assigned: &mut Vec<Pair>,
         unassigned: usize,
-        visit: &mut dyn FnMut(&[(PixelPoint, PixelPoint)], usize),
+        visit: &mut Visit<'_>,
     ) {
         let Some((&twin, rest)) = twins.split_first() else {
             visit(assigned, unassigned);

@@ -73,21 +73,27 @@ impl GraphSegmenter {
         if config.max_side < 16 {
             return bad(format!("max_side = {} must be ≥ 16", config.max_side));
         }
-        if config.thresholds.is_empty() || config.thresholds.iter().any(|k| !(*k > 0.0)) {
+        if config.thresholds.is_empty() || config.thresholds.iter().any(|k| k.is_nan() || *k <= 0.0)
+        {
             return bad(format!(
                 "thresholds = {:?} must be positive",
                 config.thresholds
             ));
         }
-        if !(0.0..1.0).contains(&config.min_area_frac)
-            || !(config.min_area_frac < config.max_area_frac && config.max_area_frac <= 1.0)
-        {
+        let areas_ok = (0.0..1.0).contains(&config.min_area_frac)
+            && config.min_area_frac < config.max_area_frac
+            && config.max_area_frac <= 1.0;
+        if !areas_ok {
             return bad(format!(
                 "need 0 ≤ min_area_frac ({}) < max_area_frac ({}) ≤ 1",
                 config.min_area_frac, config.max_area_frac
             ));
         }
-        if !(config.sigma >= 0.0) || !(config.prompt_crop_frac > 0.0) {
+        if config.sigma.is_nan()
+            || config.sigma < 0.0
+            || config.prompt_crop_frac.is_nan()
+            || config.prompt_crop_frac <= 0.0
+        {
             return bad("sigma and prompt_crop_frac must be ≥ 0 and > 0".into());
         }
         Ok(Self { config })
