@@ -143,7 +143,7 @@ struct Sequence {
 
 impl Sequence {
     fn new(frame: &RgbImage, mask: &Mask, point: PixelPoint) -> Self {
-        let plate = clean_plate(frame, mask);
+        let plate = gaze2act_perception::clean_plate(frame, mask);
         let centre = mask.centroid().unwrap_or(point);
         let k = frame.width() as f32 / 640.0;
         let (mut dx, mut dy, mut s, mut max_speed) = (0f32, 0f32, 1f32, 0f32);
@@ -185,39 +185,6 @@ impl Sequence {
             .collect();
         Self { frames, max_speed }
     }
-}
-
-/// The frame without the object: its pixels (and a 2-px border) filled along each row between
-/// the nearest pixels outside.
-fn clean_plate(frame: &RgbImage, mask: &Mask) -> RgbImage {
-    let (w, h) = frame.dimensions();
-    let hole = |x: u32, y: u32| {
-        (x.saturating_sub(2)..(x + 3).min(w))
-            .any(|xx| (y.saturating_sub(2)..(y + 3).min(h)).any(|yy| mask.get(xx, yy)))
-    };
-    let mut out = frame.clone();
-    for y in 0..h {
-        let mut x = 0;
-        while x < w {
-            if !hole(x, y) {
-                x += 1;
-                continue;
-            }
-            let start = x;
-            while x < w && hole(x, y) {
-                x += 1;
-            }
-            let left = frame.get_pixel(start.saturating_sub(1), y).0.map(f32::from);
-            let right = frame.get_pixel(x.min(w - 1), y).0.map(f32::from);
-            let n = (x - start + 1) as f32;
-            for (i, xx) in (start..x).enumerate() {
-                let t = (i + 1) as f32 / n;
-                let c = std::array::from_fn(|k| (left[k] + t * (right[k] - left[k])).round() as u8);
-                out.put_pixel(xx, y, Rgb(c));
-            }
-        }
-    }
-    out
 }
 
 fn bilinear(img: &RgbImage, x: f32, y: f32) -> Rgb<u8> {

@@ -20,6 +20,13 @@ pub fn init_logging() {
         .init();
 }
 
+/// Connects to the dora daemon (the node must be started by `dora run`/`dora start`).
+pub fn init_node() -> anyhow::Result<(dora_node_api::DoraNode, dora_node_api::EventStream)> {
+    dora_node_api::DoraNode::init_from_env()
+        .map_err(|e| anyhow::anyhow!("{e}"))
+        .context("cannot connect to dora (start this node from a dataflow with `dora run`)")
+}
+
 /// The value of env `name`, unless unset or blank.
 pub fn var(name: &str) -> Option<String> {
     std::env::var(name).ok().filter(|v| !v.trim().is_empty())

@@ -90,44 +90,6 @@ fn camera_motion(frame: &RgbImage, m: Motion) -> RgbImage {
     })
 }
 
-/// The frame without the object: its pixels (and a 2-px border) filled along each row between
-/// the nearest pixels outside.
-fn clean_plate(frame: &RgbImage, mask: &Mask) -> RgbImage {
-    let (w, h) = frame.dimensions();
-    let hole = |x: u32, y: u32| {
-        (x.saturating_sub(2)..(x + 3).min(w))
-            .any(|xx| (y.saturating_sub(2)..(y + 3).min(h)).any(|yy| mask.get(xx, yy)))
-    };
-    let mut out = frame.clone();
-    for y in 0..h {
-        let mut x = 0;
-        while x < w {
-            if !hole(x, y) {
-                x += 1;
-                continue;
-            }
-            let start = x;
-            while x < w && hole(x, y) {
-                x += 1;
-            }
-            let left = frame.get_pixel(start.saturating_sub(1), y).0.map(f32::from);
-            let right = frame.get_pixel(x.min(w - 1), y).0.map(f32::from);
-            let n = (x - start + 1) as f32;
-            for (i, xx) in (start..x).enumerate() {
-                let t = (i + 1) as f32 / n;
-                out.put_pixel(
-                    xx,
-                    y,
-                    Rgb(std::array::from_fn(|k| {
-                        (left[k] + t * (right[k] - left[k])).round() as u8
-                    })),
-                );
-            }
-        }
-    }
-    out
-}
-
 /// The object is picked up and moved: its pixels are pasted, moved, onto the clean plate.
 fn object_motion(frame: &RgbImage, plate: &RgbImage, mask: &Mask, m: Motion) -> RgbImage {
     let moved = moved_mask(mask, m);
@@ -261,7 +223,7 @@ fn follows_the_camera_moving() {
 #[test]
 fn follows_the_object_picked_up_and_moved() {
     let (frame, cup) = (robot_frame(), object_mask("cup_a"));
-    let plate = clean_plate(&frame, &cup);
+    let plate = gaze2act_perception::clean_plate(&frame, &cup);
     let p0 = cup_point(&cup);
     let mut tracker = MaskTracker::new(TrackerConfig::default()).unwrap();
     tracker
@@ -381,7 +343,7 @@ fn holds_through_occlusion_then_reacquires_or_loses() {
         s: 1.0,
         centre: (cx, cy),
     };
-    let plate = clean_plate(&frame, &cup);
+    let plate = gaze2act_perception::clean_plate(&frame, &cup);
     let t = next(&mut tracker, &object_motion(&frame, &plate, &cup, m));
     let gt = moved_mask(&cup, m);
     eprintln!(
@@ -430,7 +392,7 @@ fn two_slots_are_tracked_independently_and_retrigger_replaces() {
         object_mask("bowl_white"),
     );
     let other_cup = object_mask("cup_b");
-    let plate = clean_plate(&frame, &cup);
+    let plate = gaze2act_perception::clean_plate(&frame, &cup);
     let mut tracker = MaskTracker::new(TrackerConfig::default()).unwrap();
     tracker.set_target(0, &frame, cup.clone(), None, 0).unwrap();
     tracker

@@ -7,14 +7,9 @@ mod config;
 mod run;
 mod tracking;
 
-use anyhow::Context;
-use dora_node_api::DoraNode;
-
 fn main() -> anyhow::Result<()> {
     gaze2act_node_env::init_logging();
     let config = config::NodeConfig::from_env()?;
-    let (node, events) = DoraNode::init_from_env()
-        .map_err(|e| anyhow::anyhow!("{e}"))
-        .context("dora init")?;
+    let (node, events) = gaze2act_node_env::init_node()?;
     run::run(node, events, &config)
 }

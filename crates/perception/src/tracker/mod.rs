@@ -17,6 +17,8 @@
 //!    [`TargetStatus::Lost`], searching a wider window until the object matches again. The
 //!    appearance model learns only from frames that match well, so it does not learn the hand.
 
+mod synthetic;
+pub use synthetic::clean_plate;
 mod colour;
 mod config;
 mod matcher;
