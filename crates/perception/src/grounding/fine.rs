@@ -138,18 +138,39 @@ pub(crate) fn global_patch(
         x1: view.width,
         y1: view.height,
     };
-    let ((x, y), z) = zncc_search(&template, &view.gray, full, None)?;
-    if z < min_zncc {
-        return None;
-    }
-    // Second peak: best outside a template-sized neighbourhood of the first.
-    let reach = i64::from(2 * TEMPLATE_HALF);
-    let away = crate::Mask::from_fn(view.width, view.height, |px, py| {
-        (i64::from(px) - x).abs() > reach || (i64::from(py) - y).abs() > reach
+    let peaks = zncc_peaks(&template, &view.gray, full)?;
+    let ((x, y), z) = peaks.first;
+    (z >= min_zncc && z - peaks.second >= distinct)
+        .then(|| PixelPoint::new(x as f32 + 0.5, y as f32 + 0.5))
+}
+
+/// The best ZNCC position and the best score outside a template's reach of it, from one
+/// stride-2 scan.
+struct Peaks {
+    first: ((i64, i64), f32),
+    second: f32,
+}
+
+fn zncc_peaks(
+    template: &GrayImage,
+    image: &GrayImage,
+    region: gaze2act_messages::PixelBox,
+) -> Option<Peaks> {
+    let mut scores: Vec<((i64, i64), f32)> = Vec::new();
+    zncc_scan(template, image, region, None, 2, &mut |p, z| {
+        scores.push((p, z))
     });
-    let second =
-        zncc_search(&template, &view.gray, full, Some(&away)).map_or(f32::NEG_INFINITY, |(_, z)| z);
-    (z - second >= distinct).then(|| PixelPoint::new(x as f32 + 0.5, y as f32 + 0.5))
+    let &best = scores.iter().max_by(|a, b| a.1.total_cmp(&b.1))?;
+    let reach = template.width() as i64;
+    let second = scores
+        .iter()
+        .filter(|(p, _)| (p.0 - best.0.0).abs() > reach || (p.1 - best.0.1).abs() > reach)
+        .map(|s| s.1)
+        .fold(f32::NEG_INFINITY, f32::max);
+    Some(Peaks {
+        first: best,
+        second,
+    })
 }
 
 /// The ego patch around the gaze covering `2·TEMPLATE_HALF + 1` robot pixels at `scale`
@@ -186,67 +207,83 @@ fn zncc_search(
     region: gaze2act_messages::PixelBox,
     mask: Option<&crate::Mask>,
 ) -> Option<((i64, i64), f32)> {
+    let coarse = best_of(template, image, region, mask, 2)?;
+    let ((bx, by), _) = coarse;
+    let around = gaze2act_messages::PixelBox {
+        x0: (bx - 1).max(0) as u32,
+        y0: (by - 1).max(0) as u32,
+        x1: (bx + 2).max(0) as u32,
+        y1: (by + 2).max(0) as u32,
+    };
+    match best_of(template, image, around, mask, 1) {
+        Some(fine) if fine.1 > coarse.1 => Some(fine),
+        _ => Some(coarse),
+    }
+}
+
+/// The best-scoring position of one scan.
+fn best_of(
+    template: &GrayImage,
+    image: &GrayImage,
+    region: gaze2act_messages::PixelBox,
+    mask: Option<&crate::Mask>,
+    step: usize,
+) -> Option<((i64, i64), f32)> {
+    let mut best: Option<((i64, i64), f32)> = None;
+    zncc_scan(template, image, region, mask, step, &mut |p, z| {
+        if best.is_none_or(|(_, b)| z > b) {
+            best = Some((p, z));
+        }
+    });
+    best
+}
+
+/// Calls `visit` with the ZNCC of `template` centred at every `step`-th pixel of `region`
+/// (inside `mask` when given) where it fits in the image and the patch is not flat.
+fn zncc_scan(
+    template: &GrayImage,
+    image: &GrayImage,
+    region: gaze2act_messages::PixelBox,
+    mask: Option<&crate::Mask>,
+    step: usize,
+    visit: &mut dyn FnMut((i64, i64), f32),
+) {
     let t: Vec<f32> = template.as_raw().iter().map(|&v| f32::from(v)).collect();
     let n = t.len() as f32;
     let t_mean = t.iter().sum::<f32>() / n;
     let t_dev: Vec<f32> = t.iter().map(|v| v - t_mean).collect();
     let t_norm = t_dev.iter().map(|v| v * v).sum::<f32>().sqrt();
     if t_norm < 2.0 * n.sqrt() {
-        return None; // flat template (std < 2 grey levels): nothing to correlate
+        return; // flat template (std < 2 grey levels): nothing to correlate
     }
     let side = template.width() as i64;
     let half = side / 2;
     let (w, h) = (image.width() as i64, image.height() as i64);
     let px = image.as_raw();
-    let score_at = |cx: i64, cy: i64| -> Option<f32> {
-        let (x0, y0) = (cx - half, cy - half);
-        if x0 < 0 || y0 < 0 || x0 + side > w || y0 + side > h {
-            return None;
-        }
-        let (mut sum, mut sum2, mut dot) = (0f32, 0f32, 0f32);
-        for ty in 0..side {
-            let row = ((y0 + ty) * w + x0) as usize;
-            let trow = &t_dev[(ty * side) as usize..((ty + 1) * side) as usize];
-            for (tx, &td) in trow.iter().enumerate() {
-                let p = f32::from(px[row + tx]);
-                sum += p;
-                sum2 += p * p;
-                dot += p * td;
+    for cy in (region.y0 as i64..region.y1 as i64).step_by(step) {
+        for cx in (region.x0 as i64..region.x1 as i64).step_by(step) {
+            let (x0, y0) = (cx - half, cy - half);
+            if x0 < 0 || y0 < 0 || x0 + side > w || y0 + side > h {
+                continue;
+            }
+            if mask.is_some_and(|m| !m.get(cx as u32, cy as u32)) {
+                continue;
+            }
+            let (mut sum, mut sum2, mut dot) = (0f32, 0f32, 0f32);
+            for ty in 0..side {
+                let row = ((y0 + ty) * w + x0) as usize;
+                let trow = &t_dev[(ty * side) as usize..((ty + 1) * side) as usize];
+                for (tx, &td) in trow.iter().enumerate() {
+                    let p = f32::from(px[row + tx]);
+                    sum += p;
+                    sum2 += p * p;
+                    dot += p * td;
+                }
+            }
+            let var = sum2 - sum * sum / n;
+            if var > 1e-3 {
+                visit((cx, cy), dot / (var.sqrt() * t_norm));
             }
         }
-        let var = sum2 - sum * sum / n;
-        (var > 1e-3).then(|| dot / (var.sqrt() * t_norm))
-    };
-    let inside =
-        |x: i64, y: i64| mask.is_none_or(|m| x >= 0 && y >= 0 && m.get(x as u32, y as u32));
-    let mut best: Option<((i64, i64), f32)> = None;
-    let consider = |x: i64, y: i64, best: &mut Option<((i64, i64), f32)>| {
-        if !inside(x, y) {
-            return;
-        }
-        if let Some(z) = score_at(x, y)
-            && best.is_none_or(|(_, b)| z > b)
-        {
-            *best = Some(((x, y), z));
-        }
-    };
-    for y in (region.y0 as i64..region.y1 as i64).step_by(2) {
-        for x in (region.x0 as i64..region.x1 as i64).step_by(2) {
-            consider(x, y, &mut best);
-        }
     }
-    let ((bx, by), _) = best?;
-    for (dx, dy) in [
-        (-1, -1),
-        (0, -1),
-        (1, -1),
-        (-1, 0),
-        (1, 0),
-        (-1, 1),
-        (0, 1),
-        (1, 1),
-    ] {
-        consider(bx + dx, by + dy, &mut best);
-    }
-    best
 }

@@ -129,9 +129,9 @@ impl Grounder {
                     reason: "returned no feature map".into(),
                 })?;
         let t_features = started.elapsed();
-        let candidates = self
-            .segmenter
-            .candidates(robot)?
+        let masks = self.segmenter.candidates(robot)?;
+        let t_segment = started.elapsed();
+        let candidates = masks
             .into_iter()
             .filter_map(|mask| {
                 let feature = features.masked_mean(&mask, self.config.min_cell_coverage)?;
@@ -147,19 +147,30 @@ impl Grounder {
             })
             .collect::<Vec<_>>();
         let mut candidates = candidates;
+        let boxes: Vec<Option<PixelBox>> = candidates.iter().map(|c| c.mask.bbox()).collect();
         for i in 0..candidates.len() {
+            let Some(bi) = boxes[i] else { continue };
             let inside_larger = candidates.iter().enumerate().any(|(j, d)| {
+                // Cheap box test first: most of `i` must lie in `j`'s box.
+                let Some(bj) = boxes[j] else { return false };
+                let (w, h) = (
+                    bi.x1.min(bj.x1).saturating_sub(bi.x0.max(bj.x0)),
+                    bi.y1.min(bj.y1).saturating_sub(bi.y0.max(bj.y0)),
+                );
                 j != i
                     && d.area as f32 > 1.2 * candidates[i].area as f32
-                    && candidates[i].mask.fraction_inside(&d.mask) > 0.9
+                    && (w * h) as f32 >= 0.9 * candidates[i].area as f32
+                    && candidates[i].mask.intersection(&d.mask) as f32
+                        > 0.9 * candidates[i].area as f32
             });
             candidates[i].maximal = !inside_larger;
         }
         tracing::debug!(
-            "robot view: features {:.1?}, {} candidates {:.1?}",
+            "robot view: features {:.1?}, segmentation {:.1?}, {} candidates described {:.1?}",
             t_features,
+            t_segment - t_features,
             candidates.len(),
-            started.elapsed() - t_features
+            started.elapsed() - t_segment
         );
         Ok(RobotView {
             width: robot.width(),

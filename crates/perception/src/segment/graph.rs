@@ -196,6 +196,17 @@ impl GraphSegmenter {
                     continue;
                 }
                 let duplicate = kept.iter().any(|(m2, c2)| {
+                    // IoU > t needs similar areas and overlapping boxes: test those first.
+                    let ratio = c.area.min(c2.area) as f32 / c.area.max(c2.area) as f32;
+                    let (a, b) = (c.bbox, c2.bbox);
+                    if ratio <= self.config.dedupe_iou
+                        || a.0 >= b.2
+                        || b.0 >= a.2
+                        || a.1 >= b.3
+                        || b.1 >= a.3
+                    {
+                        return false;
+                    }
                     let inter = overlap(map, &c, m2, c2.label) as f32;
                     inter / (c.area + c2.area) as f32 * 2.0
                         > 2.0 * self.config.dedupe_iou / (1.0 + self.config.dedupe_iou)
