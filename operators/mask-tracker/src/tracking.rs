@@ -499,6 +499,29 @@ mod tests {
     }
 
     #[test]
+    fn a_not_grounded_answer_releases_the_frames_at_once() {
+        let now = Instant::now();
+        let mut t = tracking(true, TrackingConfig::default());
+        t.on_frame(frame(0));
+        t.on_trigger(trigger(0, 0), now);
+        for seq in 1..4 {
+            assert!(t.on_frame(frame(seq)).is_empty(), "held");
+        }
+        // The grounding's empty answer names the trigger it gives up on.
+        let none = Targets {
+            targets: Vec::new(),
+            stamp_ns: 0,
+            frame_seq: None,
+        };
+        let released = t.on_targets(&none, Some(0), now);
+        assert_eq!(
+            released.iter().map(|m| m.frame_seq).collect::<Vec<_>>(),
+            (1..4).map(Some).collect::<Vec<_>>()
+        );
+        assert!(t.deadline().is_none(), "no longer waiting");
+    }
+
+    #[test]
     fn an_ambiguous_grounding_clears_the_slot_and_is_forwarded_once() {
         let now = Instant::now();
         let mut t = tracking(false, TrackingConfig::default());

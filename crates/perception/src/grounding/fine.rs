@@ -160,8 +160,19 @@ fn zncc_peaks(
     zncc_scan(template, image, region, None, 2, &mut |p, z| {
         scores.push((p, z))
     });
-    let &best = scores.iter().max_by(|a, b| a.1.total_cmp(&b.1))?;
-    let reach = template.width() as i64;
+    let &coarse = scores.iter().max_by(|a, b| a.1.total_cmp(&b.1))?;
+    let ((bx, by), _) = coarse;
+    let around = gaze2act_messages::PixelBox {
+        x0: (bx - 1).max(0) as u32,
+        y0: (by - 1).max(0) as u32,
+        x1: (bx + 2).max(0) as u32,
+        y1: (by + 2).max(0) as u32,
+    };
+    let best = match best_of(template, image, around, None, 1) {
+        Some(fine) if fine.1 > coarse.1 => fine,
+        _ => coarse,
+    };
+    let reach = 2 * (template.width() as i64 / 2);
     let second = scores
         .iter()
         .filter(|(p, _)| (p.0 - best.0.0).abs() > reach || (p.1 - best.0.1).abs() > reach)
