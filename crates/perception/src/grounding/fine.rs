@@ -140,14 +140,18 @@ pub(crate) fn global_patch(
     };
     let peaks = zncc_peaks(&template, &view.gray, full)?;
     let ((x, y), z) = peaks.first;
-    (z >= min_zncc && z - peaks.second >= distinct)
+    // Uniqueness on the same grid for both peaks (the refined score is always a bit higher).
+    (z >= min_zncc && peaks.first_on_grid - peaks.second >= distinct)
         .then(|| PixelPoint::new(x as f32 + 0.5, y as f32 + 0.5))
 }
 
 /// The best ZNCC position and the best score outside a template's reach of it, from one
 /// stride-2 scan.
 struct Peaks {
+    /// Refined to the pixel.
     first: ((i64, i64), f32),
+    /// The first peak's score on the stride-2 grid, comparable with `second`.
+    first_on_grid: f32,
     second: f32,
 }
 
@@ -180,6 +184,7 @@ fn zncc_peaks(
         .fold(f32::NEG_INFINITY, f32::max);
     Some(Peaks {
         first: best,
+        first_on_grid: coarse.1,
         second,
     })
 }
