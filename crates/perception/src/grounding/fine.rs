@@ -140,18 +140,14 @@ pub(crate) fn global_patch(
     };
     let peaks = zncc_peaks(&template, &view.gray, full)?;
     let ((x, y), z) = peaks.first;
-    // Uniqueness on the same grid for both peaks (the refined score is always a bit higher).
-    (z >= min_zncc && peaks.first_on_grid - peaks.second >= distinct)
+    (z >= min_zncc && z - peaks.second >= distinct)
         .then(|| PixelPoint::new(x as f32 + 0.5, y as f32 + 0.5))
 }
 
 /// The best ZNCC position and the best score outside a template's reach of it, from one
-/// stride-2 scan.
+/// stride-2 scan, both refined at full resolution.
 struct Peaks {
-    /// Refined to the pixel.
     first: ((i64, i64), f32),
-    /// The first peak's score on the stride-2 grid, comparable with `second`.
-    first_on_grid: f32,
     second: f32,
 }
 
@@ -180,11 +176,19 @@ fn zncc_peaks(
     let second = scores
         .iter()
         .filter(|(p, _)| (p.0 - best.0.0).abs() > reach || (p.1 - best.0.1).abs() > reach)
-        .map(|s| s.1)
-        .fold(f32::NEG_INFINITY, f32::max);
+        .max_by(|a, b| a.1.total_cmp(&b.1))
+        .map_or(f32::NEG_INFINITY, |&((sx, sy), z)| {
+            // Refined like the first, so that the two compare fairly.
+            let around = gaze2act_messages::PixelBox {
+                x0: (sx - 1).max(0) as u32,
+                y0: (sy - 1).max(0) as u32,
+                x1: (sx + 2).max(0) as u32,
+                y1: (sy + 2).max(0) as u32,
+            };
+            best_of(template, image, around, None, 1).map_or(z, |(_, f)| f.max(z))
+        });
     Some(Peaks {
         first: best,
-        first_on_grid: coarse.1,
         second,
     })
 }
