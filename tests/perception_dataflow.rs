@@ -495,7 +495,16 @@ fn bad_and_premature_input_is_logged_and_dropped() -> Result<()> {
     assert_eq!(answers[1].targets.len(), 1, "{:?}", answers[1]);
     // Every good robot frame was tracked and prompted; the bad one was dropped everywhere.
     let good_frames = count("robot_image") - 1;
-    assert_eq!(count("tracked_targets"), good_frames);
+    let tracker_log: Vec<&str> = log
+        .lines()
+        .filter(|l| l.contains("mask-tracker") || l.contains("mask_tracker"))
+        .collect();
+    assert_eq!(
+        count("tracked_targets"),
+        good_frames,
+        "tracked_targets per good robot frame; tracker log:\n{}",
+        tracker_log.join("\n")
+    );
     assert_eq!(count("prompted_image"), good_frames);
     Ok(())
 }

@@ -105,9 +105,18 @@ pub fn run(mut node: DoraNode, mut events: EventStream, config: &NodeConfig) -> 
         };
         send_all(&mut node, &output, out)?;
     }
+    // Frames still waiting for a grounding when the stream ends are tracked with what is known
+    // rather than dropped (dora may stop a node before its upstream's inputs close).
     let held = tracking.held_frames();
     if held > 0 {
-        tracing::warn!(held, "stopping with frames still waiting for a grounding");
+        tracing::warn!(
+            held,
+            "stopping with frames still waiting for a grounding: flushing them"
+        );
+        let out = tracking.flush(Instant::now());
+        if let Err(e) = send_all(&mut node, &output, out) {
+            tracing::warn!("could not send the flushed frames while stopping: {e:#}");
+        }
     }
     tracing::info!(
         counts = ?tracking.counts,
