@@ -453,12 +453,8 @@ fn write_bad_recording(path: &Path) -> Result<()> {
             continue;
         }
         writer.write(&MessageRecord {
-            topic: &m.topic,
-            source: &m.source,
             log_time_ns: m.log_time_ns + 1_000,
-            publish_time_ns: m.publish_time_ns,
-            parameters: &m.parameters,
-            array: m.array.as_ref(),
+            ..m.as_record()
         })?;
     }
     writer.finish()?;

@@ -189,14 +189,7 @@ fn real_time_replay_keeps_the_recorded_timing() -> Result<()> {
 fn write_copy(messages: &[RecordedMessage], path: &Path) -> Result<()> {
     let mut writer = gaze2act_recording::RecordingWriter::create(path)?;
     for m in messages {
-        writer.write(&gaze2act_recording::MessageRecord {
-            topic: &m.topic,
-            source: &m.source,
-            log_time_ns: m.log_time_ns,
-            publish_time_ns: m.publish_time_ns,
-            parameters: &m.parameters,
-            array: m.array.as_ref(),
-        })?;
+        writer.write(&m.as_record())?;
     }
     writer.finish()?;
     Ok(())

@@ -11,7 +11,7 @@ use clap::Args;
 use gaze2act_messages::{PixelPoint, TargetStatus};
 use gaze2act_perception::{Mask, MaskTracker, PerceptionConfig};
 use gaze2act_sim::{SceneConfig, SimScene};
-use image::{Rgb, RgbImage};
+use image::RgbImage;
 
 use crate::bench_timing::{report, time_stage};
 
@@ -172,7 +172,7 @@ impl Sequence {
                     for x in 0..frame.width() {
                         if moved.get(x, y) {
                             let (sx, sy) = motion(x as f32 + 0.5, y as f32 + 0.5);
-                            img.put_pixel(x, y, bilinear(frame, sx, sy));
+                            img.put_pixel(x, y, gaze2act_perception::bilinear(frame, sx, sy));
                         }
                     }
                 }
@@ -185,23 +185,4 @@ impl Sequence {
             .collect();
         Self { frames, max_speed }
     }
-}
-
-fn bilinear(img: &RgbImage, x: f32, y: f32) -> Rgb<u8> {
-    let (w, h) = (img.width() as f32, img.height() as f32);
-    let (x, y) = ((x - 0.5).clamp(0.0, w - 1.0), (y - 0.5).clamp(0.0, h - 1.0));
-    let (x0, y0) = (x.floor(), y.floor());
-    let (fx, fy) = (x - x0, y - y0);
-    let (x0, y0) = (x0 as u32, y0 as u32);
-    let (x1, y1) = (
-        (x0 + 1).min(img.width() - 1),
-        (y0 + 1).min(img.height() - 1),
-    );
-    let p = |x, y| img.get_pixel(x, y).0.map(f32::from);
-    let (a, b, c, d) = (p(x0, y0), p(x1, y0), p(x0, y1), p(x1, y1));
-    Rgb(std::array::from_fn(|k| {
-        let top = a[k] + fx * (b[k] - a[k]);
-        let bottom = c[k] + fx * (d[k] - c[k]);
-        (top + fy * (bottom - top)).round() as u8
-    }))
 }

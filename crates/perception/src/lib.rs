@@ -29,4 +29,4 @@ pub use prompt::{
     ColourMap, ContourPlacement, HeatmapStatus, PromptConfig, PromptMode, RenderStats, SlotOutcome,
     SlotPrompt, render_prompts,
 };
-pub use tracker::{MaskTracker, TrackedTarget, TrackerConfig, clean_plate};
+pub use tracker::{MaskTracker, TrackedTarget, TrackerConfig, bilinear, clean_plate};

@@ -56,25 +56,6 @@ impl Motion {
     }
 }
 
-fn bilinear(img: &RgbImage, x: f32, y: f32) -> Rgb<u8> {
-    let (w, h) = (img.width() as f32, img.height() as f32);
-    let (x, y) = ((x - 0.5).clamp(0.0, w - 1.0), (y - 0.5).clamp(0.0, h - 1.0));
-    let (x0, y0) = (x.floor(), y.floor());
-    let (fx, fy) = (x - x0, y - y0);
-    let (x0, y0) = (x0 as u32, y0 as u32);
-    let (x1, y1) = (
-        (x0 + 1).min(img.width() - 1),
-        (y0 + 1).min(img.height() - 1),
-    );
-    let p = |x, y| img.get_pixel(x, y).0.map(f32::from);
-    let (a, b, c, d) = (p(x0, y0), p(x1, y0), p(x0, y1), p(x1, y1));
-    Rgb(std::array::from_fn(|k| {
-        let top = a[k] + fx * (b[k] - a[k]);
-        let bottom = c[k] + fx * (d[k] - c[k]);
-        (top + fy * (bottom - top)).round() as u8
-    }))
-}
-
 fn moved_mask(mask: &Mask, m: Motion) -> Mask {
     Mask::from_fn(mask.width(), mask.height(), |x, y| {
         let (sx, sy) = m.inverse(x as f32 + 0.5, y as f32 + 0.5);
@@ -86,7 +67,7 @@ fn moved_mask(mask: &Mask, m: Motion) -> Mask {
 fn camera_motion(frame: &RgbImage, m: Motion) -> RgbImage {
     RgbImage::from_fn(frame.width(), frame.height(), |x, y| {
         let (sx, sy) = m.inverse(x as f32 + 0.5, y as f32 + 0.5);
-        bilinear(frame, sx, sy)
+        gaze2act_perception::bilinear(frame, sx, sy)
     })
 }
 
@@ -98,7 +79,7 @@ fn object_motion(frame: &RgbImage, plate: &RgbImage, mask: &Mask, m: Motion) -> 
         for x in 0..frame.width() {
             if moved.get(x, y) {
                 let (sx, sy) = m.inverse(x as f32 + 0.5, y as f32 + 0.5);
-                out.put_pixel(x, y, bilinear(frame, sx, sy));
+                out.put_pixel(x, y, gaze2act_perception::bilinear(frame, sx, sy));
             }
         }
     }

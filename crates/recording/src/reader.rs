@@ -31,6 +31,21 @@ pub struct RecordedMessage {
     pub array: ArrayRef,
 }
 
+impl RecordedMessage {
+    /// The message as a [`crate::MessageRecord`] to write again (copy a recording, or edit one
+    /// by changing fields: `MessageRecord { log_time_ns: t, ..m.as_record() }`).
+    pub fn as_record(&self) -> crate::MessageRecord<'_> {
+        crate::MessageRecord {
+            topic: &self.topic,
+            source: &self.source,
+            log_time_ns: self.log_time_ns,
+            publish_time_ns: self.publish_time_ns,
+            parameters: &self.parameters,
+            array: self.array.as_ref(),
+        }
+    }
+}
+
 /// Reads a recording linearly, chunk by chunk, without needing its summary.
 ///
 /// Iterating yields every dora message (`dora-arrow-ipc` channels; Foxglove mirrors and other

@@ -161,31 +161,15 @@ fn zncc_peaks(
         scores.push((p, z))
     });
     let &coarse = scores.iter().max_by(|a, b| a.1.total_cmp(&b.1))?;
-    let ((bx, by), _) = coarse;
-    let around = gaze2act_messages::PixelBox {
-        x0: (bx - 1).max(0) as u32,
-        y0: (by - 1).max(0) as u32,
-        x1: (bx + 2).max(0) as u32,
-        y1: (by + 2).max(0) as u32,
-    };
-    let best = match best_of(template, image, around, None, 1) {
-        Some(fine) if fine.1 > coarse.1 => fine,
-        _ => coarse,
-    };
+    let best = refine_peak(template, image, coarse, None);
     let reach = 2 * (template.width() as i64 / 2);
     let second = scores
         .iter()
         .filter(|(p, _)| (p.0 - best.0.0).abs() > reach || (p.1 - best.0.1).abs() > reach)
         .max_by(|a, b| a.1.total_cmp(&b.1))
-        .map_or(f32::NEG_INFINITY, |&((sx, sy), z)| {
-            // Refined like the first, so that the two compare fairly.
-            let around = gaze2act_messages::PixelBox {
-                x0: (sx - 1).max(0) as u32,
-                y0: (sy - 1).max(0) as u32,
-                x1: (sx + 2).max(0) as u32,
-                y1: (sy + 2).max(0) as u32,
-            };
-            best_of(template, image, around, None, 1).map_or(z, |(_, f)| f.max(z))
+        // Refined like the first, so that the two compare fairly.
+        .map_or(f32::NEG_INFINITY, |&peak| {
+            refine_peak(template, image, peak, None).1
         });
     Some(Peaks {
         first: best,
@@ -228,16 +212,27 @@ fn zncc_search(
     mask: Option<&crate::Mask>,
 ) -> Option<((i64, i64), f32)> {
     let coarse = best_of(template, image, region, mask, 2)?;
-    let ((bx, by), _) = coarse;
+    Some(refine_peak(template, image, coarse, mask))
+}
+
+/// A stride-2 peak moved to the best of its full-resolution neighbours (itself if none is
+/// better).
+fn refine_peak(
+    template: &GrayImage,
+    image: &GrayImage,
+    peak: ((i64, i64), f32),
+    mask: Option<&crate::Mask>,
+) -> ((i64, i64), f32) {
+    let ((x, y), _) = peak;
     let around = gaze2act_messages::PixelBox {
-        x0: (bx - 1).max(0) as u32,
-        y0: (by - 1).max(0) as u32,
-        x1: (bx + 2).max(0) as u32,
-        y1: (by + 2).max(0) as u32,
+        x0: (x - 1).max(0) as u32,
+        y0: (y - 1).max(0) as u32,
+        x1: (x + 2).max(0) as u32,
+        y1: (y + 2).max(0) as u32,
     };
     match best_of(template, image, around, mask, 1) {
-        Some(fine) if fine.1 > coarse.1 => Some(fine),
-        _ => Some(coarse),
+        Some(fine) if fine.1 > peak.1 => fine,
+        _ => peak,
     }
 }
 

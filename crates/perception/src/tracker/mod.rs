@@ -18,7 +18,7 @@
 //!    appearance model learns only from frames that match well, so it does not learn the hand.
 
 mod synthetic;
-pub use synthetic::clean_plate;
+pub use synthetic::{bilinear, clean_plate};
 mod colour;
 mod config;
 mod matcher;

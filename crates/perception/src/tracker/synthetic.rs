@@ -36,3 +36,24 @@ pub fn clean_plate(frame: &RgbImage, mask: &Mask) -> RgbImage {
     }
     out
 }
+
+/// The colour at sub-pixel position `(x, y)` (pixel centres at +0.5), bilinear, clamped to
+/// the image: for moving and scaling a real frame.
+pub fn bilinear(img: &RgbImage, x: f32, y: f32) -> Rgb<u8> {
+    let (w, h) = (img.width() as f32, img.height() as f32);
+    let (x, y) = ((x - 0.5).clamp(0.0, w - 1.0), (y - 0.5).clamp(0.0, h - 1.0));
+    let (x0, y0) = (x.floor(), y.floor());
+    let (fx, fy) = (x - x0, y - y0);
+    let (x0, y0) = (x0 as u32, y0 as u32);
+    let (x1, y1) = (
+        (x0 + 1).min(img.width() - 1),
+        (y0 + 1).min(img.height() - 1),
+    );
+    let p = |x, y| img.get_pixel(x, y).0.map(f32::from);
+    let (a, b, c, d) = (p(x0, y0), p(x1, y0), p(x0, y1), p(x1, y1));
+    Rgb(std::array::from_fn(|k| {
+        let top = a[k] + fx * (b[k] - a[k]);
+        let bottom = c[k] + fx * (d[k] - c[k]);
+        (top + fy * (bottom - top)).round() as u8
+    }))
+}
