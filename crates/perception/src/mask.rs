@@ -300,6 +300,27 @@ impl Mask {
         })
     }
 
+    /// This mask (of a crop) placed at `(x0, y0)` in a `width × height` image; what falls outside
+    /// is dropped.
+    pub fn placed(&self, width: u32, height: u32, x0: u32, y0: u32) -> Mask {
+        let mut bits = vec![0u8; width as usize * height as usize];
+        let (sw, dw) = (self.width as usize, width as usize);
+        let (bx0, by0, bx1, by1) = self.span();
+        for y in by0..by1 {
+            let ty = y + y0 as usize;
+            if ty >= height as usize {
+                break;
+            }
+            for x in bx0..bx1 {
+                let tx = x + x0 as usize;
+                if tx < dw {
+                    bits[ty * dw + tx] = self.bits[y * sw + x];
+                }
+            }
+        }
+        Self::with_bits(width, height, bits)
+    }
+
     /// Nearest-neighbour resampling to another size (e.g. labels computed at a lower resolution).
     pub fn resized(&self, width: u32, height: u32) -> Mask {
         let (sw, sh) = (self.width as u64, self.height as u64);
@@ -328,6 +349,9 @@ mod tests {
         assert!(!m.contains_point(PixelPoint::new(f32::NAN, 3.1)));
         assert_eq!(m.iou(&m), 1.0);
         assert_eq!(m.translated(1, 0).iou(&m), 8.0 / 16.0);
+        let p = m.placed(20, 20, 5, 10);
+        assert_eq!((p.area(), p.width()), (12, 20));
+        assert!(p.get(7, 13) && !p.get(2, 3));
         assert_eq!(m.nearest_inside(PixelPoint::new(0.2, 0.2)), Some((2, 3)));
         assert_eq!(m.resized(20, 16).area(), 48);
     }

@@ -4,9 +4,11 @@
 //! A backend here does the same with whatever "layers" it has (the built-in one: descriptor scales)
 //! and returns one [`FeatureMap`] per image, in a batch, so a tensor backend can run them at once.
 
+mod colour;
 mod handcrafted;
 mod map;
 
+pub use colour::{colour_histogram, histogram_similarity};
 pub use handcrafted::{HandcraftedConfig, HandcraftedFeatures};
 mod region;
 

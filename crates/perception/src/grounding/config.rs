@@ -50,6 +50,8 @@ pub struct GroundingConfig {
     pub same_object_iou: f32,
     /// The scene-layout tie-break for look-alikes.
     pub layout: LayoutConfig,
+    /// Scene matching of whole objects (tried first; point-prompt matching is the fallback).
+    pub scene: SceneConfig,
 }
 
 impl Default for GroundingConfig {
@@ -70,6 +72,7 @@ impl Default for GroundingConfig {
             twin_margin: 0.05,
             same_object_iou: 0.3,
             layout: LayoutConfig::default(),
+            scene: SceneConfig::default(),
         }
     }
 }
@@ -116,6 +119,63 @@ impl Default for LayoutConfig {
             min_anchors: 3,
             inlier_frac: 0.06,
             decisive_ratio: 0.6,
+        }
+    }
+}
+
+/// Scene matching: whole objects in both views, the gazed one matched with the others as
+/// context (see `grounding::scene`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct SceneConfig {
+    /// Turn scene matching off (point-prompt matching only). Default true.
+    pub enabled: bool,
+    /// The ego window segmented for objects, as a fraction of the ego image's longer side,
+    /// centred on the gaze. Default 0.5.
+    pub ego_window_frac: f32,
+    /// A gaze this close (ego pixels) to an object's outline still selects it. Default 4.
+    pub gaze_slack_px: f32,
+    /// Weight of the colour histogram against the feature cosine in object similarity.
+    /// Default 0.5.
+    pub colour_weight: f32,
+    /// Robot objects within this similarity of the best are hypotheses. Default 0.15.
+    pub hypothesis_margin: f32,
+    /// Most hypotheses scored. Default 5.
+    pub max_hypotheses: usize,
+    /// A context object's match needs at least this similarity, and contributes what it has
+    /// above it. Default 0.6.
+    pub min_context_similarity: f32,
+    /// Most robot matches tried per context object. Default 3.
+    pub matches_per_object: usize,
+    /// Most context objects. Default 7.
+    pub max_context_objects: usize,
+    /// Score lost per triangle whose orientation a match flips. Default 0.5.
+    pub orientation_penalty: f32,
+    /// Triangles smaller than this many times the gazed object's area (in each view) are too
+    /// flat for their orientation to count. Default 1.
+    pub min_triangle: f32,
+    /// Weight of the gazed object's own appearance in a hypothesis's score. Default 4.
+    pub appearance_weight: f32,
+    /// Hypothesis margin under which the answer is ambiguous. Default 0.05.
+    pub ambiguous_margin: f32,
+}
+
+impl Default for SceneConfig {
+    fn default() -> Self {
+        Self {
+            enabled: true,
+            ego_window_frac: 0.5,
+            gaze_slack_px: 4.0,
+            colour_weight: 0.5,
+            hypothesis_margin: 0.15,
+            max_hypotheses: 5,
+            min_context_similarity: 0.6,
+            matches_per_object: 3,
+            max_context_objects: 7,
+            orientation_penalty: 0.5,
+            min_triangle: 1.0,
+            appearance_weight: 4.0,
+            ambiguous_margin: 0.05,
         }
     }
 }

@@ -15,8 +15,9 @@ mod coarse;
 mod config;
 mod fine;
 mod layout;
+mod scene;
 
-pub use config::{GroundingConfig, LayoutConfig};
+pub use config::{GroundingConfig, LayoutConfig, SceneConfig};
 pub use layout::TieBreak;
 
 use gaze2act_messages::{PixelBox, PixelPoint};
@@ -43,6 +44,10 @@ pub struct Candidate {
     pub area: usize,
     /// Not inside a larger candidate: a whole object rather than one of its parts.
     pub maximal: bool,
+    /// A whole object standing on a surface ([`crate::segment::Segmenter::objects`]).
+    pub object: bool,
+    /// Colour histogram (objects only: scene matching compares them).
+    pub colour: Option<Vec<f32>>,
 }
 
 /// A robot frame prepared for grounding: features and candidates, computed once per frame.
@@ -129,20 +134,31 @@ impl Grounder {
                     reason: "returned no feature map".into(),
                 })?;
         let t_features = started.elapsed();
-        let masks = self.segmenter.candidates(robot)?;
+        let masks = self.segmenter.automatic(robot)?;
         let t_segment = started.elapsed();
+        let objects = masks.objects.len();
         let candidates = masks
+            .objects
             .into_iter()
-            .filter_map(|mask| {
+            .chain(masks.candidates)
+            .enumerate()
+            .filter_map(|(i, mask)| {
                 let feature = features.masked_mean(&mask, self.config.min_cell_coverage)?;
                 let centroid = mask.centroid()?;
                 let area = mask.area();
+                let object = i < objects;
                 Some(Candidate {
+                    colour: if object {
+                        crate::features::colour_histogram(robot, &mask)
+                    } else {
+                        None
+                    },
                     mask,
                     feature,
                     centroid,
                     area,
                     maximal: true,
+                    object,
                 })
             })
             .collect::<Vec<_>>();
@@ -228,6 +244,12 @@ impl Grounder {
             });
         }
         let started = std::time::Instant::now();
+        if self.config.scene.enabled {
+            match scene::match_scene(self, ego, gaze, view) {
+                Ok(m) => return self.finish_scene(ego, gaze, view, m),
+                Err(why) => tracing::debug!("scene matching not used: {why}"),
+            }
+        }
         let references = coarse::references(self, ego, gaze)?;
         let t_refs = started.elapsed();
         // A strong, unique patch match pins the candidates to those holding it.
@@ -315,6 +337,58 @@ impl Grounder {
             reason,
             tie_break,
             reference: reference.mask.clone(),
+            candidates: view.candidates.len(),
+        })
+    }
+
+    /// The grounding from a scene match: fine matching inside the chosen object.
+    fn finish_scene(
+        &self,
+        ego: &RgbImage,
+        gaze: PixelPoint,
+        view: &RobotView,
+        m: scene::SceneMatch,
+    ) -> Result<Grounding, PerceptionError> {
+        let best = &view.candidates[m.chosen];
+        let point = fine::locate(self, ego, gaze, &m.reference, view, best)?;
+        let bbox = best.mask.bbox().ok_or_else(|| PerceptionError::Invalid {
+            what: "candidate",
+            reason: "empty mask".into(),
+        })?;
+        let reason = if m.score < self.config.min_score {
+            Some(format!(
+                "best match scores {:.3} < min_score {:.3}",
+                m.score, self.config.min_score
+            ))
+        } else if m.margin < self.config.scene.ambiguous_margin {
+            Some(format!(
+                "scene hypotheses within {:.3} of each other (< scene.ambiguous_margin {:.3})",
+                m.margin, self.config.scene.ambiguous_margin
+            ))
+        } else {
+            None
+        };
+        let tie_break = if m.layout_decided {
+            TieBreak::Layout {
+                chosen: m.chosen,
+                anchors: m.context,
+                error_px: 0.0,
+                runner_up_px: 0.0,
+            }
+        } else {
+            TieBreak::NotNeeded
+        };
+        Ok(Grounding {
+            point_in_mask: best.mask.contains_point(point),
+            mask: best.mask.clone(),
+            bbox,
+            point,
+            score: m.score,
+            margin: m.margin,
+            ambiguous: reason.is_some(),
+            reason,
+            tie_break,
+            reference: m.reference.mask,
             candidates: view.candidates.len(),
         })
     }

@@ -43,6 +43,13 @@ pub struct GraphSegmenterConfig {
     /// a cup's rim, body and handle differ in colour but together sit on the table. 0 turns
     /// this off. Default 0.1.
     pub background_frac: f32,
+    /// A whole object (`Segmenter::objects`) is a region whose boundary lies at least this
+    /// fraction on one background segment (the rest on the image border). Default 0.8.
+    pub min_enclosure: f32,
+    /// Neighbouring segments whose shared boundary has a mean colour step below this (RGB units
+    /// per pixel, after smoothing) are one surface: shading bands on a lit table, the sides of
+    /// a cup. 0 turns it off. Default 4.
+    pub merge_soft_edges: f32,
 }
 
 impl Default for GraphSegmenterConfig {
@@ -58,6 +65,8 @@ impl Default for GraphSegmenterConfig {
             prompt_crop_frac: 0.35,
             prompt_max_area_frac: 0.4,
             background_frac: 0.1,
+            min_enclosure: 0.45,
+            merge_soft_edges: 4.0,
         }
     }
 }
@@ -143,6 +152,11 @@ impl GraphSegmenter {
                 let (mut labels, _) =
                     edges.segment(w as usize * h as usize, k, self.config.min_segment_px);
                 let count = absorb_thin(&mut labels, &work);
+                let count = if self.config.merge_soft_edges > 0.0 {
+                    merge_soft_boundaries(&mut labels, count, &work, self.config.merge_soft_edges)
+                } else {
+                    count
+                };
                 LabelMap {
                     width: w as usize,
                     height: h as usize,
@@ -174,7 +188,18 @@ impl GraphSegmenter {
         max_frac: f32,
         keep: impl Fn(&LabelMap, &Component) -> bool,
     ) -> Vec<Mask> {
-        let background = maps.last().filter(|m| m.background.is_some());
+        self.filtered_with(maps, maps.last().filter(|m| m.background.is_some()), min_frac, max_frac, keep)
+    }
+
+    /// [`Self::filtered`] with an explicit blob map whose background removes table pieces.
+    fn filtered_with(
+        &self,
+        maps: &[LabelMap],
+        background: Option<&LabelMap>,
+        min_frac: f32,
+        max_frac: f32,
+        keep: impl Fn(&LabelMap, &Component) -> bool,
+    ) -> Vec<Mask> {
         let mut kept: Vec<(&LabelMap, Component)> = Vec::new();
         for map in maps {
             let total = (map.width * map.height) as f32;
@@ -252,6 +277,24 @@ impl Segmenter for GraphSegmenter {
         ))
     }
 
+    fn objects(&self, image: &RgbImage) -> Result<Vec<Mask>, PerceptionError> {
+        let maps = self.label_maps(image, (0, 0), image.dimensions())?;
+        Ok(self.holes(&maps))
+    }
+
+    fn automatic(&self, image: &RgbImage) -> Result<super::AutomaticMasks, PerceptionError> {
+        let maps = self.label_maps(image, (0, 0), image.dimensions())?;
+        Ok(super::AutomaticMasks {
+            candidates: self.filtered(
+                &maps,
+                self.config.min_area_frac,
+                self.config.max_area_frac,
+                |_, _| true,
+            ),
+            objects: self.holes(&maps),
+        })
+    }
+
     fn at_point(&self, image: &RgbImage, point: PixelPoint) -> Result<Vec<Mask>, PerceptionError> {
         let (w, h) = image.dimensions();
         let Some((px, py)) = point.pixel_in(w, h) else {
@@ -307,6 +350,23 @@ impl Segmenter for GraphSegmenter {
 }
 
 impl GraphSegmenter {
+    /// Whole objects of segmented `maps`: holes in their supporting surfaces, size-filtered and
+    /// de-duplicated across granularities.
+    fn holes(&self, maps: &[LabelMap]) -> Vec<Mask> {
+        let holes: Vec<LabelMap> = maps
+            .iter()
+            .filter(|m| m.background.is_none())
+            .flat_map(|m| support_holes(m, self.config.background_frac, self.config.min_enclosure))
+            .collect();
+        self.filtered_with(
+            &holes,
+            None,
+            self.config.min_area_frac,
+            self.config.max_area_frac,
+            |_, _| true,
+        )
+    }
+
     /// The whole object around a seed segment: in a window a few times the seed's size, the
     /// surface it stands on is the dominant segment, so the connected non-background region at
     /// the point is the object (rim, body and handle together).
@@ -468,6 +528,213 @@ impl SortedEdges {
     }
 }
 
+/// Regions enclosed by a supporting surface: for every segment covering at least `support_frac`
+/// of the map (a table top, the floor), the connected pieces of everything else whose boundary
+/// lies at least `min_enclosure` on that segment (the rest on the image border). An object on a
+/// table is such a hole, whatever colours its parts have; the wall around the table is not (it
+/// reaches the image border). One label map per support, label 0 not a hole.
+fn support_holes(map: &LabelMap, support_frac: f32, min_enclosure: f32) -> Vec<LabelMap> {
+    let (w, h) = (map.width, map.height);
+    let n = w * h;
+    let mut area = vec![0usize; map.count];
+    for &l in &map.labels {
+        area[l as usize] += 1;
+    }
+    let min_support = (support_frac * n as f32).ceil() as usize;
+    let mut out = Vec::new();
+    let mut stack: Vec<usize> = Vec::new();
+    for support in (0..map.count as u32).filter(|&l| area[l as usize] >= min_support) {
+        // Objects near the surface's far edge hide part of that edge and join what lies beyond;
+        // within the surface's convex hull they are holes again.
+        let span = hull_rows(map, support);
+        let inside = |i: usize| {
+            let (x, y) = (i % w, i / w);
+            span[y].is_some_and(|(a, b)| (a..=b).contains(&x))
+        };
+        // Component id per pixel (0 = support, outside the hull or not yet visited); per
+        // component, boundary edges on the support and elsewhere (hull, image border).
+        let mut comp = vec![0u32; n];
+        let mut edges: Vec<(u32, u32)> = vec![(0, 0)];
+        for start in 0..n {
+            if comp[start] != 0 || map.labels[start] == support || !inside(start) {
+                continue;
+            }
+            let id = edges.len() as u32;
+            let (mut on_support, mut open) = (0u32, 0u32);
+            comp[start] = id;
+            stack.push(start);
+            while let Some(i) = stack.pop() {
+                let (x, y) = (i % w, i / w);
+                let neighbours = [
+                    (x > 0).then(|| i - 1),
+                    (x + 1 < w).then(|| i + 1),
+                    (y > 0).then(|| i - w),
+                    (y + 1 < h).then(|| i + w),
+                ];
+                for j in neighbours {
+                    match j {
+                        Some(j) if map.labels[j] == support => on_support += 1,
+                        Some(j) if !inside(j) => open += 1,
+                        None => open += 1,
+                        Some(j) if comp[j] == 0 => {
+                            comp[j] = id;
+                            stack.push(j);
+                        }
+                        Some(_) => {}
+                    }
+                }
+            }
+            edges.push((on_support, open));
+        }
+        let mut relabel = vec![0u32; edges.len()];
+        let mut count = 1u32;
+        for (id, &(s, o)) in edges.iter().enumerate().skip(1) {
+            if s as f32 >= min_enclosure * (s + o) as f32 {
+                relabel[id] = count;
+                count += 1;
+            }
+        }
+        let mut labels: Vec<u32> = comp.iter().map(|&c| relabel[c as usize]).collect();
+        // An object touching something that enters from outside (the robot's own arm, reaching
+        // over the table) joins it; without the segments that reach outside, it stands alone.
+        let reaching: Vec<bool> = {
+            let mut r = vec![false; map.count];
+            for i in 0..n {
+                if comp[i] == 0 {
+                    continue;
+                }
+                let (x, y) = (i % w, i / w);
+                let open_side = x == 0
+                    || y == 0
+                    || x + 1 == w
+                    || y + 1 == h
+                    || !inside(i - 1)
+                    || !inside(i + 1)
+                    || !inside(i - w)
+                    || !inside(i + w);
+                if open_side {
+                    r[map.labels[i] as usize] = true;
+                }
+            }
+            r
+        };
+        let mut sub = vec![0u32; n];
+        let mut next = 1u32;
+        for start in 0..n {
+            if comp[start] == 0
+                || edges[comp[start] as usize].1 == 0
+                || sub[start] != 0
+                || reaching[map.labels[start] as usize]
+            {
+                continue;
+            }
+            let parent = comp[start];
+            let (mut on_support, mut on_reach, mut other) = (0u32, 0u32, 0u32);
+            let mut pixels = Vec::new();
+            sub[start] = next;
+            stack.push(start);
+            while let Some(i) = stack.pop() {
+                pixels.push(i);
+                let (x, y) = (i % w, i / w);
+                let neighbours = [
+                    (x > 0).then(|| i - 1),
+                    (x + 1 < w).then(|| i + 1),
+                    (y > 0).then(|| i - w),
+                    (y + 1 < h).then(|| i + w),
+                ];
+                for j in neighbours {
+                    match j {
+                        Some(j) if map.labels[j] == support => on_support += 1,
+                        Some(j) if comp[j] == parent && reaching[map.labels[j] as usize] => {
+                            on_reach += 1
+                        }
+                        Some(j) if comp[j] == parent => {
+                            if sub[j] == 0 {
+                                sub[j] = next;
+                                stack.push(j);
+                            }
+                        }
+                        _ => other += 1,
+                    }
+                }
+            }
+            next += 1;
+            let total = (on_support + on_reach + other) as f32;
+            // It must rest on the surface, not just hang off the arm (a finger).
+            if (on_support + on_reach) as f32 >= min_enclosure * total
+                && on_support as f32 >= 0.5 * total
+                && relabel[parent as usize] == 0
+            {
+                for i in pixels {
+                    labels[i] = count;
+                }
+                count += 1;
+            }
+        }
+        if count == 1 {
+            continue;
+        }
+        out.push(LabelMap {
+            width: w,
+            height: h,
+            full_width: map.full_width,
+            full_height: map.full_height,
+            offset: map.offset,
+            region: map.region,
+            labels,
+            count: count as usize,
+            background: Some(0),
+        });
+    }
+    out
+}
+
+/// Per row, the span `[x0, x1]` of the convex hull of the pixels labelled `label`.
+fn hull_rows(map: &LabelMap, label: u32) -> Vec<Option<(usize, usize)>> {
+    let (w, h) = (map.width, map.height);
+    // The extreme pixels of each row are enough for the hull.
+    let mut points = Vec::new();
+    for y in 0..h {
+        let row = &map.labels[y * w..(y + 1) * w];
+        if let (Some(a), Some(b)) = (
+            row.iter().position(|&l| l == label),
+            row.iter().rposition(|&l| l == label),
+        ) {
+            points.push(imageproc::point::Point::new(a as f32, y as f32));
+            points.push(imageproc::point::Point::new(b as f32, y as f32));
+        }
+    }
+    let hull = imageproc::geometry::convex_hull(points);
+    let mut spans = vec![None; h];
+    if hull.is_empty() {
+        return spans;
+    }
+    for (y, span) in spans.iter_mut().enumerate() {
+        let yf = y as f32;
+        let (mut lo, mut hi) = (f32::INFINITY, f32::NEG_INFINITY);
+        for k in 0..hull.len() {
+            let (p, q) = (hull[k], hull[(k + 1) % hull.len()]);
+            if (p.y - yf) * (q.y - yf) > 0.0 {
+                continue;
+            }
+            let xs = if (q.y - p.y).abs() < 1e-6 {
+                [p.x, q.x]
+            } else {
+                let x = p.x + (yf - p.y) / (q.y - p.y) * (q.x - p.x);
+                [x, x]
+            };
+            for x in xs {
+                lo = lo.min(x);
+                hi = hi.max(x);
+            }
+        }
+        if lo <= hi {
+            *span = Some((lo.max(0.0).round() as usize, (hi.round() as usize).min(w - 1)));
+        }
+    }
+    spans
+}
+
 /// The connected regions left when the background (pixels whose segment covers at least
 /// `background_frac` of the region at any granularity) is removed, as a label map whose label 0
 /// is that background; `None` when there is no background.
@@ -587,6 +854,77 @@ fn absorb_thin(labels: &mut [u32], img: &RgbImage) -> usize {
         if !changed {
             break;
         }
+    }
+    renumber(labels)
+}
+
+/// Neighbouring shading bands merged over a soft boundary may differ in mean colour by at most
+/// this many times the boundary step.
+const SOFT_MEAN_FACTOR: f32 = 4.0;
+
+/// Merges neighbouring segments separated only by a soft boundary (mean colour step across it
+/// below `max_step`): a smooth shading gradient cut into bands, not an object edge. Returns the
+/// new label count (labels renumbered `0..count`).
+fn merge_soft_boundaries(labels: &mut [u32], count: usize, img: &RgbImage, max_step: f32) -> usize {
+    let (w, h) = (img.width() as usize, img.height() as usize);
+    let px = img.as_raw();
+    let step = |a: usize, b: usize| -> f32 {
+        let d: i32 = (0..3)
+            .map(|i| (i32::from(px[a * 3 + i]) - i32::from(px[b * 3 + i])).pow(2))
+            .sum();
+        (d as f32).sqrt()
+    };
+    // (label pair) → (sum of steps, pixel pairs) along their shared boundary.
+    let mut boundary: std::collections::HashMap<(u32, u32), (f32, u32)> =
+        std::collections::HashMap::new();
+    let mut add = |a: usize, b: usize| {
+        let (la, lb) = (labels[a], labels[b]);
+        if la != lb {
+            let e = boundary.entry((la.min(lb), la.max(lb))).or_insert((0.0, 0));
+            e.0 += step(a, b);
+            e.1 += 1;
+        }
+    };
+    for y in 0..h {
+        for x in 0..w {
+            let i = y * w + x;
+            if x + 1 < w {
+                add(i, i + 1);
+            }
+            if y + 1 < h {
+                add(i, i + w);
+            }
+        }
+    }
+    // Mean colour per segment: neighbouring shading bands differ little, an object seen
+    // through a blurred edge a lot, however soft that edge is.
+    let mut mean = vec![[0f64; 4]; count];
+    for (i, &l) in labels.iter().enumerate() {
+        let m = &mut mean[l as usize];
+        for c in 0..3 {
+            m[c] += f64::from(px[i * 3 + c]);
+        }
+        m[3] += 1.0;
+    }
+    let mean_diff = |a: u32, b: u32| -> f32 {
+        let (ma, mb) = (&mean[a as usize], &mean[b as usize]);
+        let d: f64 = (0..3)
+            .map(|c| (ma[c] / ma[3].max(1.0) - mb[c] / mb[3].max(1.0)).powi(2))
+            .sum();
+        d.sqrt() as f32
+    };
+    let mut sets = DisjointSets::new(count);
+    for (&(a, b), &(sum, n)) in &boundary {
+        // Very short contacts say little about the boundary.
+        if n >= 4 && sum / n as f32 <= max_step && mean_diff(a, b) <= SOFT_MEAN_FACTOR * max_step {
+            let (ra, rb) = (sets.find(a), sets.find(b));
+            if ra != rb {
+                sets.union(ra, rb);
+            }
+        }
+    }
+    for l in labels.iter_mut() {
+        *l = sets.find(*l);
     }
     renumber(labels)
 }

@@ -23,8 +23,31 @@ pub trait Segmenter: Send + Sync {
     /// Automatic mode: candidate object masks of the whole image, sized like the image.
     fn candidates(&self, image: &RgbImage) -> Result<Vec<Mask>, PerceptionError>;
 
+    /// Whole objects only (standing on a table, the floor): the candidates compared first, and
+    /// the scene layout's landmarks. Backends without that notion return their candidates.
+    fn objects(&self, image: &RgbImage) -> Result<Vec<Mask>, PerceptionError> {
+        self.candidates(image)
+    }
+
+    /// Both automatic outputs of one image, computed together where the backend can share work.
+    fn automatic(&self, image: &RgbImage) -> Result<AutomaticMasks, PerceptionError> {
+        Ok(AutomaticMasks {
+            candidates: self.candidates(image)?,
+            objects: self.objects(image)?,
+        })
+    }
+
     /// Point prompt: masks containing `point`, finest first, sized like the image.
     fn at_point(&self, image: &RgbImage, point: PixelPoint) -> Result<Vec<Mask>, PerceptionError>;
+}
+
+/// What automatic segmentation found in one image.
+#[derive(Debug, Clone, Default)]
+pub struct AutomaticMasks {
+    /// Every candidate granularity ([`Segmenter::candidates`]).
+    pub candidates: Vec<Mask>,
+    /// Whole objects ([`Segmenter::objects`]).
+    pub objects: Vec<Mask>,
 }
 
 /// Which segmenter to use (`segmenter:` in the perception config).

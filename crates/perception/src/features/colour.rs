@@ -1,0 +1,104 @@
+//! Colour histograms of masked regions: the proportions of an object's colours (a checkered
+//! cup is half white, a plain one mostly blue), which cell means blur together. Pixel-level, so
+//! they hold up on objects only a few cells wide (far objects in a wide first-person view).
+
+use image::RgbImage;
+
+use crate::Mask;
+
+/// Bins of the CIE Lab histogram: lightness, then the two chroma axes.
+const L_BINS: usize = 4;
+const AB_BINS: usize = 8;
+/// Chroma range covered by the bins (beyond it: the last bin).
+const AB_RANGE: f32 = 80.0;
+
+/// A normalised soft Lab histogram of `image`'s pixels inside `mask` (masks sized like the
+/// image), `None` for an empty mask.
+pub fn colour_histogram(image: &RgbImage, mask: &Mask) -> Option<Vec<f32>> {
+    let b = mask.bbox()?;
+    let mut hist = vec![0f32; L_BINS * AB_BINS * AB_BINS];
+    let mut total = 0f32;
+    for y in b.y0..b.y1 {
+        for x in b.x0..b.x1 {
+            if !mask.get(x, y) {
+                continue;
+            }
+            let [l, a, bb] = lab(image.get_pixel(x, y).0);
+            // Soft binning along each axis: a pixel near a bin edge counts in both bins, so a
+            // small lighting change between the views moves weight smoothly.
+            let soft = |v: f32, lo: f32, hi: f32, n: usize| -> [(usize, f32); 2] {
+                let t = ((v - lo) / (hi - lo) * n as f32 - 0.5).clamp(0.0, n as f32 - 1.0);
+                let i = t.floor() as usize;
+                let f = t - i as f32;
+                [(i, 1.0 - f), ((i + 1).min(n - 1), f)]
+            };
+            for (li, lw) in soft(l, 0.0, 100.0, L_BINS) {
+                for (ai, aw) in soft(a, -AB_RANGE, AB_RANGE, AB_BINS) {
+                    for (bi, bw) in soft(bb, -AB_RANGE, AB_RANGE, AB_BINS) {
+                        hist[(li * AB_BINS + ai) * AB_BINS + bi] += lw * aw * bw;
+                    }
+                }
+            }
+            total += 1.0;
+        }
+    }
+    (total > 0.0).then(|| {
+        hist.iter_mut().for_each(|h| *h /= total);
+        hist
+    })
+}
+
+/// Bhattacharyya coefficient of two normalised histograms: 1 for identical, 0 for disjoint.
+pub fn histogram_similarity(p: &[f32], q: &[f32]) -> f32 {
+    p.iter().zip(q).map(|(a, b)| (a * b).sqrt()).sum::<f32>().min(1.0)
+}
+
+/// sRGB (D65) to CIE Lab.
+fn lab([r, g, b]: [u8; 3]) -> [f32; 3] {
+    let lin = |c: u8| {
+        let c = f32::from(c) / 255.0;
+        if c <= 0.04045 {
+            c / 12.92
+        } else {
+            ((c + 0.055) / 1.055).powf(2.4)
+        }
+    };
+    let (r, g, b) = (lin(r), lin(g), lin(b));
+    let x = (0.4124 * r + 0.3576 * g + 0.1805 * b) / 0.95047;
+    let y = 0.2126 * r + 0.7152 * g + 0.0722 * b;
+    let z = (0.0193 * r + 0.1192 * g + 0.9505 * b) / 1.08883;
+    let f = |t: f32| {
+        if t > 0.008856 {
+            t.cbrt()
+        } else {
+            7.787 * t + 16.0 / 116.0
+        }
+    };
+    let (fx, fy, fz) = (f(x), f(y), f(z));
+    [116.0 * fy - 16.0, 500.0 * (fx - fy), 200.0 * (fy - fz)]
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn tells_colour_proportions_apart() {
+        // Left half blue, right half white; a mask over all of it vs one over the blue only.
+        let img = RgbImage::from_fn(40, 20, |x, _| {
+            if x < 20 {
+                image::Rgb([30, 50, 200])
+            } else {
+                image::Rgb([240, 240, 240])
+            }
+        });
+        let all = colour_histogram(&img, &Mask::from_fn(40, 20, |_, _| true)).unwrap();
+        let blue = colour_histogram(&img, &Mask::from_fn(40, 20, |x, _| x < 20)).unwrap();
+        let sum: f32 = all.iter().sum();
+        assert!((sum - 1.0).abs() < 1e-4);
+        assert!((histogram_similarity(&all, &all) - 1.0).abs() < 1e-4);
+        let half = histogram_similarity(&all, &blue);
+        assert!((0.6..0.8).contains(&half), "{half}");
+        assert!(colour_histogram(&img, &Mask::new(40, 20)).is_none());
+    }
+}

@@ -1,0 +1,312 @@
+//! Scene matching: the gazed object found as one of the whole objects on the table, with the
+//! rest of the scene as context.
+//!
+//! Both views are segmented into whole objects ([`crate::segment::Segmenter::objects`]). Each
+//! ego object is compared with each robot object by appearance (masked mean feature and colour
+//! histogram). Each robot object the gazed one could be is then a hypothesis, scored by its own
+//! appearance plus the best matching of the other ego objects that keeps the scene's layout:
+//! views of objects on one surface from above keep the orientation of every triangle the
+//! objects form (a plane-to-plane homography does), so a twin on the wrong side of an anchor
+//! costs its match. That is what tells identical twins apart.
+
+use gaze2act_messages::{PixelBox, PixelPoint};
+use image::RgbImage;
+
+use super::coarse::{Reference, grow};
+use super::{Grounder, RobotView, same_object};
+use crate::Mask;
+use crate::features::{colour_histogram, cosine, extract_region, histogram_similarity};
+
+/// An object segmented in the ego view.
+struct EgoObject {
+    /// Sized like the ego image.
+    mask: Mask,
+    centroid: PixelPoint,
+    feature: Vec<f32>,
+    colour: Vec<f32>,
+}
+
+/// The scene-matching decision.
+#[derive(Debug, Clone)]
+pub(crate) struct SceneMatch {
+    /// Chosen robot candidate (an object).
+    pub chosen: usize,
+    /// Its appearance similarity to the gazed ego object.
+    pub score: f32,
+    /// Hypothesis score minus the best other hypothesis's (1 when there is none).
+    pub margin: f32,
+    /// How many other objects agreed with the chosen hypothesis.
+    pub context: usize,
+    /// Appearance alone would have chosen another object.
+    pub layout_decided: bool,
+    /// The gazed ego object, as the reference for fine matching.
+    pub reference: Reference,
+}
+
+/// Why scene matching could not be used (the grounder falls back to point-prompt matching).
+pub(crate) type NoScene = String;
+
+/// Appearance similarity of an ego and a robot object, in [0, 1]-ish.
+fn similarity(colour_weight: f32, e: &EgoObject, feature: &[f32], colour: &[f32]) -> f32 {
+    colour_weight * histogram_similarity(&e.colour, colour)
+        + (1.0 - colour_weight) * cosine(&e.feature, feature)
+}
+
+/// Twice the signed area of the triangle (a, b, c).
+fn orientation(a: PixelPoint, b: PixelPoint, c: PixelPoint) -> f32 {
+    (b.u - a.u) * (c.v - a.v) - (b.v - a.v) * (c.u - a.u)
+}
+
+pub(crate) fn match_scene(
+    g: &Grounder,
+    ego: &RgbImage,
+    gaze: PixelPoint,
+    view: &RobotView,
+) -> Result<SceneMatch, NoScene> {
+    let config = &g.config().scene;
+    let robot: Vec<usize> = (0..view.candidates.len())
+        .filter(|&i| view.candidates[i].object)
+        .collect();
+    if robot.is_empty() {
+        return Err("no whole objects in the robot view".into());
+    }
+    let objects = ego_objects(g, ego, gaze)?;
+    let gazed = objects
+        .iter()
+        .position(|o| o.mask.contains_point(gaze))
+        .or_else(|| {
+            // The gaze may rest just off the object's outline.
+            let near = config.gaze_slack_px;
+            objects
+                .iter()
+                .enumerate()
+                .filter_map(|(i, o)| {
+                    let (x, y) = o.mask.nearest_inside(gaze)?;
+                    let d = ((x as f32 + 0.5 - gaze.u).powi(2) + (y as f32 + 0.5 - gaze.v).powi(2))
+                        .sqrt();
+                    (d <= near).then_some((i, d))
+                })
+                .min_by(|a, b| a.1.total_cmp(&b.1))
+                .map(|(i, _)| i)
+        })
+        .ok_or_else(|| "no whole ego object at the gaze".to_string())?;
+    let sims: Vec<Vec<f32>> = objects
+        .iter()
+        .map(|e| {
+            robot
+                .iter()
+                .map(|&r| {
+                    let c = &view.candidates[r];
+                    c.colour.as_ref().map_or(f32::NEG_INFINITY, |colour| {
+                        similarity(config.colour_weight, e, &c.feature, colour)
+                    })
+                })
+                .collect()
+        })
+        .collect();
+    let distinct = |a: usize, b: usize| {
+        !same_object(
+            &view.candidates[robot[a]].mask,
+            &view.candidates[robot[b]].mask,
+            g.config().same_object_iou,
+        )
+    };
+    // Hypotheses: the robot objects that look most like the gazed one.
+    let mut order: Vec<usize> = (0..robot.len()).collect();
+    order.sort_by(|&a, &b| sims[gazed][b].total_cmp(&sims[gazed][a]));
+    let top = sims[gazed][order[0]];
+    let hypotheses: Vec<usize> = order
+        .iter()
+        .copied()
+        .filter(|&j| sims[gazed][j].is_finite() && top - sims[gazed][j] <= config.hypothesis_margin)
+        .take(config.max_hypotheses)
+        .collect();
+    // The other ego objects, most distinctive first, with their plausible matches.
+    let mut others: Vec<(usize, Vec<usize>)> = (0..objects.len())
+        .filter(|&i| i != gazed && !same_object(&objects[i].mask, &objects[gazed].mask, 0.3))
+        .map(|i| {
+            let mut js: Vec<usize> = (0..robot.len())
+                .filter(|&j| sims[i][j] >= config.min_context_similarity)
+                .collect();
+            js.sort_by(|&a, &b| sims[i][b].total_cmp(&sims[i][a]));
+            js.truncate(config.matches_per_object);
+            (i, js)
+        })
+        .filter(|(_, js)| !js.is_empty())
+        .collect();
+    others.sort_by(|a, b| sims[b.0][b.1[0]].total_cmp(&sims[a.0][a.1[0]]));
+    others.truncate(config.max_context_objects);
+    // Near-collinear triangles flip orientation with small errors; only clear ones count.
+    let side = |m: &Mask| m.area().max(1) as f32;
+    let ego_tol = config.min_triangle * side(&objects[gazed].mask);
+    let mut scored: Vec<(usize, f32, usize)> = Vec::new();
+    for &t in &hypotheses {
+        let robot_tol = config.min_triangle * side(&view.candidates[robot[t]].mask);
+        let mut search = Search {
+            sims: &sims,
+            others: &others,
+            ego: objects.iter().map(|o| o.centroid).collect(),
+            robot: robot.iter().map(|&r| view.candidates[r].centroid).collect(),
+            distinct: &distinct,
+            ego_tol,
+            robot_tol,
+            min_sim: config.min_context_similarity,
+            penalty: config.orientation_penalty,
+            matched: vec![(gazed, t)],
+            best: (f32::NEG_INFINITY, 0),
+            visits: 0,
+        };
+        search.run(0, 0.0);
+        let (context, agreeing) = search.best;
+        scored.push((t, config.appearance_weight * sims[gazed][t] + context, agreeing));
+    }
+    scored.sort_by(|a, b| b.1.total_cmp(&a.1));
+    let (chosen, best_score, context) = scored[0];
+    let margin = scored
+        .iter()
+        .skip(1)
+        .find(|s| distinct(s.0, chosen))
+        .map_or(1.0, |s| best_score - s.1);
+    tracing::debug!(
+        "scene: {} ego objects ({} in context), {} robot objects, hypotheses {:?}",
+        objects.len(),
+        others.len(),
+        robot.len(),
+        scored
+            .iter()
+            .map(|s| (robot[s.0], sims[gazed][s.0], s.1, s.2))
+            .collect::<Vec<_>>()
+    );
+    let e = &objects[gazed];
+    let region = grow(
+        e.mask.bbox().expect("objects are non-empty"),
+        0.5,
+        ego.width(),
+        ego.height(),
+    );
+    Ok(SceneMatch {
+        chosen: robot[chosen],
+        score: sims[gazed][chosen],
+        margin,
+        context,
+        layout_decided: chosen != order[0],
+        reference: Reference {
+            mask: e.mask.clone(),
+            region,
+            feature: e.feature.clone(),
+        },
+    })
+}
+
+/// Depth-first search over matchings of the context objects for one hypothesis.
+struct Search<'a> {
+    sims: &'a [Vec<f32>],
+    others: &'a [(usize, Vec<usize>)],
+    ego: Vec<PixelPoint>,
+    robot: Vec<PixelPoint>,
+    distinct: &'a dyn Fn(usize, usize) -> bool,
+    ego_tol: f32,
+    robot_tol: f32,
+    min_sim: f32,
+    penalty: f32,
+    /// (ego object, robot object) pairs so far; the first is the hypothesis.
+    matched: Vec<(usize, usize)>,
+    /// Best (score, matched context objects).
+    best: (f32, usize),
+    visits: usize,
+}
+
+/// Most leaves one hypothesis's search visits.
+const MAX_VISITS: usize = 20_000;
+
+impl Search<'_> {
+    fn run(&mut self, k: usize, score: f32) {
+        if k == self.others.len() || self.visits >= MAX_VISITS {
+            self.visits += 1;
+            if score > self.best.0 {
+                self.best = (score, self.matched.len() - 1);
+            }
+            return;
+        }
+        // Leave this one unmatched …
+        self.run(k + 1, score);
+        // … or match it to a free robot object, paying for every triangle it flips.
+        let (i, js) = &self.others[k];
+        for &j in js {
+            if !self.matched.iter().all(|&(_, m)| (self.distinct)(j, m)) {
+                continue;
+            }
+            let flips = self.flips(*i, j);
+            let gain = self.sims[*i][j] - self.min_sim - self.penalty * flips as f32;
+            self.matched.push((*i, j));
+            self.run(k + 1, score + gain);
+            self.matched.pop();
+        }
+    }
+
+    /// Triangles of the new pair with two matched pairs whose orientation differs between views.
+    fn flips(&self, i: usize, j: usize) -> usize {
+        let mut n = 0;
+        for a in 0..self.matched.len() {
+            for b in a + 1..self.matched.len() {
+                let (ea, ra) = self.matched[a];
+                let (eb, rb) = self.matched[b];
+                let oe = orientation(self.ego[ea], self.ego[eb], self.ego[i]);
+                let or = orientation(self.robot[ra], self.robot[rb], self.robot[j]);
+                if oe.abs() > self.ego_tol && or.abs() > self.robot_tol && (oe > 0.0) != (or > 0.0)
+                {
+                    n += 1;
+                }
+            }
+        }
+        n
+    }
+}
+
+/// Whole objects in an ego window around the gaze, with their descriptors.
+fn ego_objects(
+    g: &Grounder,
+    ego: &RgbImage,
+    gaze: PixelPoint,
+) -> Result<Vec<EgoObject>, NoScene> {
+    let config = &g.config().scene;
+    let (w, h) = ego.dimensions();
+    let side = ((w.max(h) as f32 * config.ego_window_frac) as u32).max(64);
+    let (cw, ch) = (side.min(w), side.min(h));
+    let x0 = (gaze.u.max(0.0) as u32).saturating_sub(cw / 2).min(w - cw);
+    let y0 = (gaze.v.max(0.0) as u32).saturating_sub(ch / 2).min(h - ch);
+    let crop = image::imageops::crop_imm(ego, x0, y0, cw, ch).to_image();
+    let masks = g
+        .segmenter()
+        .objects(&crop)
+        .map_err(|e| format!("ego segmentation: {e}"))?;
+    let masks: Vec<Mask> = masks.iter().map(|m| m.placed(w, h, x0, y0)).collect();
+    // One zoom for the window, set by the object at the gaze (or the median object).
+    let at_gaze = masks.iter().find(|m| m.contains_point(gaze));
+    let reference_side = at_gaze
+        .or_else(|| masks.get(masks.len() / 2))
+        .and_then(Mask::bbox)
+        .map_or(32, |b| b.width().max(b.height()).max(1));
+    let zoom = (g.config().ego_cells_across * g.features().patch_px() as f32
+        / reference_side as f32)
+        .clamp(0.25, 8.0);
+    let region = PixelBox {
+        x0,
+        y0,
+        x1: x0 + cw,
+        y1: y0 + ch,
+    };
+    let map = extract_region(g.features(), ego, region, zoom)
+        .map_err(|e| format!("ego features: {e}"))?;
+    Ok(masks
+        .into_iter()
+        .filter_map(|mask| {
+            Some(EgoObject {
+                centroid: mask.centroid()?,
+                feature: map.masked_mean(&mask, g.config().min_cell_coverage)?,
+                colour: colour_histogram(ego, &mask)?,
+                mask,
+            })
+        })
+        .collect())
+}
