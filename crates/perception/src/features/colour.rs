@@ -12,9 +12,29 @@ const AB_BINS: usize = 8;
 /// Chroma range covered by the bins (beyond it: the last bin).
 const AB_RANGE: f32 = 80.0;
 
-/// A normalised soft Lab histogram of `image`'s pixels inside `mask` (masks sized like the
-/// image), `None` for an empty mask.
-pub fn colour_histogram(image: &RgbImage, mask: &Mask) -> Option<Vec<f32>> {
+/// A normalised soft Lab histogram of `image`'s pixels inside `mask` (sized like the image),
+/// seen at a common scale: the object's box is resampled so its longer side is `side_px`, so an
+/// object far away in one view (its pattern blurred) and near in the other compare alike.
+/// `None` for an empty mask.
+pub fn colour_histogram(image: &RgbImage, mask: &Mask, side_px: u32) -> Option<Vec<f32>> {
+    let b = mask.bbox()?;
+    let longer = b.width().max(b.height());
+    let scale = side_px.max(4) as f32 / longer as f32;
+    if scale < 1.0 {
+        let (w, h) = (
+            ((b.width() as f32 * scale).round() as u32).max(1),
+            ((b.height() as f32 * scale).round() as u32).max(1),
+        );
+        let crop = image::imageops::crop_imm(image, b.x0, b.y0, b.width(), b.height()).to_image();
+        let small = image::imageops::resize(&crop, w, h, image::imageops::FilterType::Triangle);
+        let small_mask = Mask::from_fn(b.width(), b.height(), |x, y| mask.get(x + b.x0, y + b.y0))
+            .resized(w, h);
+        return histogram(&small, &small_mask);
+    }
+    histogram(image, mask)
+}
+
+fn histogram(image: &RgbImage, mask: &Mask) -> Option<Vec<f32>> {
     let b = mask.bbox()?;
     let mut hist = vec![0f32; L_BINS * AB_BINS * AB_BINS];
     let mut total = 0f32;
@@ -92,13 +112,13 @@ mod tests {
                 image::Rgb([240, 240, 240])
             }
         });
-        let all = colour_histogram(&img, &Mask::from_fn(40, 20, |_, _| true)).unwrap();
-        let blue = colour_histogram(&img, &Mask::from_fn(40, 20, |x, _| x < 20)).unwrap();
+        let all = colour_histogram(&img, &Mask::from_fn(40, 20, |_, _| true), 64).unwrap();
+        let blue = colour_histogram(&img, &Mask::from_fn(40, 20, |x, _| x < 20), 64).unwrap();
         let sum: f32 = all.iter().sum();
         assert!((sum - 1.0).abs() < 1e-4);
         assert!((histogram_similarity(&all, &all) - 1.0).abs() < 1e-4);
         let half = histogram_similarity(&all, &blue);
         assert!((0.6..0.8).contains(&half), "{half}");
-        assert!(colour_histogram(&img, &Mask::new(40, 20)).is_none());
+        assert!(colour_histogram(&img, &Mask::new(40, 20), 64).is_none());
     }
 }

@@ -138,6 +138,9 @@ pub struct SceneConfig {
     /// Weight of the colour histogram against the feature cosine in object similarity.
     /// Default 0.5.
     pub colour_weight: f32,
+    /// Colour histograms see every object at this size (longer side, pixels): a pattern that
+    /// the far view blurs is blurred in the near one too. Default 16.
+    pub colour_side_px: u32,
     /// Robot objects within this similarity of the best are hypotheses. Default 0.15.
     pub hypothesis_margin: f32,
     /// Most hypotheses scored. Default 5.
@@ -167,6 +170,7 @@ impl Default for SceneConfig {
             ego_window_frac: 0.5,
             gaze_slack_px: 4.0,
             colour_weight: 0.5,
+            colour_side_px: 16,
             hypothesis_margin: 0.15,
             max_hypotheses: 5,
             min_context_similarity: 0.6,

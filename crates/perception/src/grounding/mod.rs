@@ -149,7 +149,7 @@ impl Grounder {
                 let object = i < objects;
                 Some(Candidate {
                     colour: if object {
-                        crate::features::colour_histogram(robot, &mask)
+                        crate::features::colour_histogram(robot, &mask, self.config.scene.colour_side_px)
                     } else {
                         None
                     },

@@ -136,6 +136,14 @@ pub(crate) fn match_scene(
         .collect();
     others.sort_by(|a, b| sims[b.0][b.1[0]].total_cmp(&sims[a.0][a.1[0]]));
     others.truncate(config.max_context_objects);
+    tracing::trace!(
+        "ego objects {:?}, context {:?}",
+        objects
+            .iter()
+            .map(|o| (o.centroid.u as i32, o.centroid.v as i32, o.mask.area()))
+            .collect::<Vec<_>>(),
+        others.iter().map(|(i, js)| (*i, js.len())).collect::<Vec<_>>()
+    );
     // Near-collinear triangles flip orientation with small errors; only clear ones count.
     let side = |m: &Mask| m.area().max(1) as f32;
     let ego_tol = config.min_triangle * side(&objects[gazed].mask);
@@ -154,9 +162,25 @@ pub(crate) fn match_scene(
             penalty: config.orientation_penalty,
             matched: vec![(gazed, t)],
             best: (f32::NEG_INFINITY, 0),
+            best_pairs: Vec::new(),
             visits: 0,
         };
         search.run(0, 0.0);
+        tracing::trace!(
+            "hypothesis {:?}: context {:?}",
+            view.candidates[robot[t]].centroid,
+            search
+                .best_pairs
+                .iter()
+                .map(|&(i, j)| (
+                    objects[i].centroid.u as i32,
+                    objects[i].centroid.v as i32,
+                    view.candidates[robot[j]].centroid.u as i32,
+                    view.candidates[robot[j]].centroid.v as i32,
+                    sims[i][j]
+                ))
+                .collect::<Vec<_>>()
+        );
         let (context, agreeing) = search.best;
         scored.push((t, config.appearance_weight * sims[gazed][t] + context, agreeing));
     }
@@ -175,6 +199,14 @@ pub(crate) fn match_scene(
         scored
             .iter()
             .map(|s| (robot[s.0], sims[gazed][s.0], s.1, s.2))
+            .collect::<Vec<_>>()
+    );
+    tracing::trace!(
+        "scene: gazed ego object at {:?}; robot objects (centroid, similarity): {:?}",
+        objects[gazed].centroid,
+        order
+            .iter()
+            .map(|&j| (view.candidates[robot[j]].centroid, sims[gazed][j]))
             .collect::<Vec<_>>()
     );
     let e = &objects[gazed];
@@ -213,6 +245,7 @@ struct Search<'a> {
     matched: Vec<(usize, usize)>,
     /// Best (score, matched context objects).
     best: (f32, usize),
+    best_pairs: Vec<(usize, usize)>,
     visits: usize,
 }
 
@@ -225,6 +258,7 @@ impl Search<'_> {
             self.visits += 1;
             if score > self.best.0 {
                 self.best = (score, self.matched.len() - 1);
+                self.best_pairs = self.matched.clone();
             }
             return;
         }
@@ -280,7 +314,20 @@ fn ego_objects(
         .segmenter()
         .objects(&crop)
         .map_err(|e| format!("ego segmentation: {e}"))?;
-    let masks: Vec<Mask> = masks.iter().map(|m| m.placed(w, h, x0, y0)).collect();
+    // One mask per object: granularities of the same object (found at several thresholds)
+    // would otherwise count twice as context. The finer one stays (a coarse one may have swallowed a neighbour).
+    let mut masks: Vec<Mask> = masks.iter().map(|m| m.placed(w, h, x0, y0)).collect();
+    masks.sort_by_key(Mask::area);
+    let mut distinct: Vec<Mask> = Vec::new();
+    for m in masks {
+        if distinct
+            .iter()
+            .all(|d| !same_object(d, &m, g.config().same_object_iou))
+        {
+            distinct.push(m);
+        }
+    }
+    let masks = distinct;
     // One zoom for the window, set by the object at the gaze (or the median object).
     let at_gaze = masks.iter().find(|m| m.contains_point(gaze));
     let reference_side = at_gaze
@@ -304,7 +351,7 @@ fn ego_objects(
             Some(EgoObject {
                 centroid: mask.centroid()?,
                 feature: map.masked_mean(&mask, g.config().min_cell_coverage)?,
-                colour: colour_histogram(ego, &mask)?,
+                colour: colour_histogram(ego, &mask, config.colour_side_px)?,
                 mask,
             })
         })

@@ -594,7 +594,8 @@ fn support_holes(map: &LabelMap, support_frac: f32, min_enclosure: f32) -> Vec<L
                 count += 1;
             }
         }
-        let mut labels: Vec<u32> = comp.iter().map(|&c| relabel[c as usize]).collect();
+        let labels: Vec<u32> = comp.iter().map(|&c| relabel[c as usize]).collect();
+        let (mut sub_labels, mut sub_count) = (vec![0u32; n], 1u32);
         // An object touching something that enters from outside (the robot's own arm, reaching
         // over the table) joins it; without the segments that reach outside, it stands alone.
         let reaching: Vec<bool> = {
@@ -663,18 +664,14 @@ fn support_holes(map: &LabelMap, support_frac: f32, min_enclosure: f32) -> Vec<L
             // It must rest on the surface, not just hang off the arm (a finger).
             if (on_support + on_reach) as f32 >= min_enclosure * total
                 && on_support as f32 >= 0.5 * total
-                && relabel[parent as usize] == 0
             {
                 for i in pixels {
-                    labels[i] = count;
+                    sub_labels[i] = sub_count;
                 }
-                count += 1;
+                sub_count += 1;
             }
         }
-        if count == 1 {
-            continue;
-        }
-        out.push(LabelMap {
+        let as_map = |labels: Vec<u32>, count: u32| LabelMap {
             width: w,
             height: h,
             full_width: map.full_width,
@@ -684,7 +681,13 @@ fn support_holes(map: &LabelMap, support_frac: f32, min_enclosure: f32) -> Vec<L
             labels,
             count: count as usize,
             background: Some(0),
-        });
+        };
+        if sub_count > 1 {
+            out.push(as_map(sub_labels, sub_count));
+        }
+        if count > 1 {
+            out.push(as_map(labels, count));
+        }
     }
     out
 }
