@@ -34,6 +34,16 @@ pub enum TieBreak {
         zncc: f32,
         runner_up: f32,
     },
+    /// Scene matching weighed look-alikes (appearance within `twin_margin`) by how well the rest
+    /// of the scene agrees with each: `context` other objects matched consistently with
+    /// `chosen`, whose hypothesis beat the next by `margin`.
+    Scene {
+        chosen: usize,
+        context: usize,
+        margin: f32,
+        /// Appearance alone ranked another look-alike first.
+        overruled_appearance: bool,
+    },
     /// The layout could not decide, and why.
     Failed(String),
 }
@@ -53,6 +63,19 @@ impl TieBreak {
             Self::Patch {
                 zncc, runner_up, ..
             } => format!("gaze patch: ZNCC {zncc:.2} vs runner-up {runner_up:.2}"),
+            Self::Scene {
+                context,
+                margin,
+                overruled_appearance,
+                ..
+            } => format!(
+                "scene: {context} other objects agree, margin {margin:.3}{}",
+                if *overruled_appearance {
+                    " (over the appearance ranking)"
+                } else {
+                    ""
+                }
+            ),
             Self::Failed(why) => format!("layout failed: {why}"),
         }
     }

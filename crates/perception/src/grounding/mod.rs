@@ -244,14 +244,6 @@ impl Grounder {
             });
         }
         let started = std::time::Instant::now();
-        if self.config.scene.enabled {
-            match scene::match_scene(self, ego, gaze, view) {
-                Ok(m) => return self.finish_scene(ego, gaze, view, m),
-                Err(why) => tracing::debug!("scene matching not used: {why}"),
-            }
-        }
-        let references = coarse::references(self, ego, gaze)?;
-        let t_refs = started.elapsed();
         // A strong, unique patch match pins the candidates to those holding it.
         let pinned = if self.config.refine_pixels {
             fine::global_patch(
@@ -274,6 +266,15 @@ impl Grounder {
         } else {
             vec![true; allowed.len()]
         };
+        if self.config.scene.enabled {
+            // The gazed object must hold the pinned patch, when there is one.
+            match scene::match_scene(self, ego, gaze, view, &allowed) {
+                Ok(m) => return self.finish_scene(ego, gaze, view, m),
+                Err(why) => tracing::debug!("scene matching not used: {why}"),
+            }
+        }
+        let references = coarse::references(self, ego, gaze)?;
+        let t_refs = started.elapsed();
         let mut choice = coarse::choose(&self.config, &references, view, &allowed);
         let mut tie_break = TieBreak::NotNeeded;
         let mut reason = None;
@@ -368,12 +369,12 @@ impl Grounder {
         } else {
             None
         };
-        let tie_break = if m.layout_decided {
-            TieBreak::Layout {
+        let tie_break = if m.look_alikes {
+            TieBreak::Scene {
                 chosen: m.chosen,
-                anchors: m.context,
-                error_px: 0.0,
-                runner_up_px: 0.0,
+                context: m.context,
+                margin: m.margin,
+                overruled_appearance: m.layout_decided,
             }
         } else {
             TieBreak::NotNeeded

@@ -39,6 +39,9 @@ pub(crate) struct SceneMatch {
     pub context: usize,
     /// Appearance alone would have chosen another object.
     pub layout_decided: bool,
+    /// Other robot objects looked as much like the gazed one (within `twin_margin`): the
+    /// scene context was what decided.
+    pub look_alikes: bool,
     /// The gazed ego object, as the reference for fine matching.
     pub reference: Reference,
 }
@@ -62,6 +65,7 @@ pub(crate) fn match_scene(
     ego: &RgbImage,
     gaze: PixelPoint,
     view: &RobotView,
+    allowed: &[bool],
 ) -> Result<SceneMatch, NoScene> {
     let config = &g.config().scene;
     let robot: Vec<usize> = (0..view.candidates.len())
@@ -69,6 +73,9 @@ pub(crate) fn match_scene(
         .collect();
     if robot.is_empty() {
         return Err("no whole objects in the robot view".into());
+    }
+    if !robot.iter().any(|&i| allowed[i]) {
+        return Err("no whole object holds the pinned gaze patch".into());
     }
     let objects = ego_objects(g, ego, gaze)?;
     let gazed = objects
@@ -114,13 +121,24 @@ pub(crate) fn match_scene(
     // Hypotheses: the robot objects that look most like the gazed one.
     let mut order: Vec<usize> = (0..robot.len()).collect();
     order.sort_by(|&a, &b| sims[gazed][b].total_cmp(&sims[gazed][a]));
-    let top = sims[gazed][order[0]];
+    let top = order
+        .iter()
+        .filter(|&&j| allowed[robot[j]])
+        .map(|&j| sims[gazed][j])
+        .fold(f32::NEG_INFINITY, f32::max);
     let hypotheses: Vec<usize> = order
         .iter()
         .copied()
-        .filter(|&j| sims[gazed][j].is_finite() && top - sims[gazed][j] <= config.hypothesis_margin)
+        .filter(|&j| {
+            allowed[robot[j]]
+                && sims[gazed][j].is_finite()
+                && top - sims[gazed][j] <= config.hypothesis_margin
+        })
         .take(config.max_hypotheses)
         .collect();
+    if hypotheses.is_empty() {
+        return Err("no robot object is comparable with the gazed one".into());
+    }
     // The other ego objects, most distinctive first, with their plausible matches.
     let mut others: Vec<(usize, Vec<usize>)> = (0..objects.len())
         .filter(|&i| i != gazed && !same_object(&objects[i].mask, &objects[gazed].mask, 0.3))
@@ -165,7 +183,12 @@ pub(crate) fn match_scene(
             best_pairs: Vec::new(),
             visits: 0,
         };
-        search.run(0, 0.0);
+        // With the layout off, appearance alone decides (and look-alikes stay ambiguous).
+        if g.config().layout.enabled {
+            search.run(0, 0.0);
+        } else {
+            search.best = (0.0, 0);
+        }
         tracing::trace!(
             "hypothesis {:?}: context {:?}",
             view.candidates[robot[t]].centroid,
@@ -222,6 +245,9 @@ pub(crate) fn match_scene(
         margin,
         context,
         layout_decided: chosen != order[0],
+        look_alikes: hypotheses
+            .iter()
+            .any(|&j| j != chosen && distinct(j, chosen) && top - sims[gazed][j] <= g.config().twin_margin),
         reference: Reference {
             mask: e.mask.clone(),
             region,

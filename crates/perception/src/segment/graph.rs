@@ -586,10 +586,24 @@ fn support_holes(map: &LabelMap, support_frac: f32, min_enclosure: f32) -> Vec<L
             }
             edges.push((on_support, open));
         }
+        // Box per component: a band a pixel or two thick along the surface's edge is blur,
+        // not an object.
+        let mut boxes = vec![(usize::MAX, usize::MAX, 0usize, 0usize); edges.len()];
+        for (i, &c) in comp.iter().enumerate() {
+            if c != 0 {
+                let b = &mut boxes[c as usize];
+                let (x, y) = (i % w, i / w);
+                *b = (b.0.min(x), b.1.min(y), b.2.max(x + 1), b.3.max(y + 1));
+            }
+        }
+        let thick = |id: usize| {
+            let b = boxes[id];
+            b.2 - b.0 >= MIN_OBJECT_SIDE && b.3 - b.1 >= MIN_OBJECT_SIDE
+        };
         let mut relabel = vec![0u32; edges.len()];
         let mut count = 1u32;
         for (id, &(s, o)) in edges.iter().enumerate().skip(1) {
-            if s as f32 >= min_enclosure * (s + o) as f32 {
+            if thick(id) && s as f32 >= min_enclosure * (s + o) as f32 {
                 relabel[id] = count;
                 count += 1;
             }
@@ -691,6 +705,9 @@ fn support_holes(map: &LabelMap, support_frac: f32, min_enclosure: f32) -> Vec<L
     }
     out
 }
+
+/// Objects are at least this many working pixels across either way.
+const MIN_OBJECT_SIDE: usize = 3;
 
 /// Per row, the span `[x0, x1]` of the convex hull of the pixels labelled `label`.
 fn hull_rows(map: &LabelMap, label: u32) -> Vec<Option<(usize, usize)>> {
@@ -1044,6 +1061,60 @@ mod tests {
             seg.at_point(&scene(), PixelPoint::new(f32::NAN, 3.0))
                 .is_err()
         );
+    }
+
+    /// A lit table (a smooth gradient the segmenter must not cut into bands) holding a
+    /// two-colour cup seen from above, and an arm reaching in from the bottom edge that touches
+    /// a ball.
+    fn table_scene() -> RgbImage {
+        RgbImage::from_fn(320, 240, |x, y| {
+            let (fx, fy) = (x as f32, y as f32);
+            let in_table = (20..300).contains(&x) && (30..230).contains(&y);
+            let d_rim = ((fx - 100.0).powi(2) + (fy - 90.0).powi(2)).sqrt();
+            let d_ball = ((fx - 200.0).powi(2) + (fy - 150.0).powi(2)).sqrt();
+            let arm = (170..190).contains(&x) && y >= 160;
+            if d_rim < 12.0 {
+                image::Rgb([240, 240, 240])
+            } else if (88..112).contains(&x) && (90..125).contains(&y) {
+                image::Rgb([30, 50, 190])
+            } else if d_ball < 14.0 {
+                image::Rgb([200, 40, 40])
+            } else if arm {
+                image::Rgb([150, 150, 155])
+            } else if in_table {
+                // Spot-lit: brighter in the middle.
+                let l = 1.0 - ((fx - 160.0).powi(2) + (fy - 130.0).powi(2)).sqrt() / 400.0;
+                image::Rgb([(150.0 * l) as u8, (95.0 * l) as u8, (50.0 * l) as u8])
+            } else {
+                image::Rgb([90, 90, 95])
+            }
+        })
+    }
+
+    #[test]
+    fn objects_are_whole_holes_in_the_table() {
+        let seg = GraphSegmenter::new(GraphSegmenterConfig::default()).unwrap();
+        let objects = seg.objects(&table_scene()).unwrap();
+        let cup = Mask::from_fn(320, 240, |x, y| {
+            let d = ((x as f32 + 0.5 - 100.0).powi(2) + (y as f32 + 0.5 - 90.0).powi(2)).sqrt();
+            d < 12.0 || ((88..112).contains(&x) && (90..125).contains(&y))
+        });
+        let ball = Mask::from_fn(320, 240, |x, y| {
+            ((x as f32 + 0.5 - 200.0).powi(2) + (y as f32 + 0.5 - 150.0).powi(2)).sqrt() < 14.0
+        });
+        let best = |gt: &Mask| objects.iter().map(|m| m.iou(gt)).fold(0.0, f32::max);
+        // Rim and body together, though they differ in colour.
+        assert!(best(&cup) > 0.8, "cup IoU {:.2}", best(&cup));
+        // The ball without the arm it touches.
+        assert!(best(&ball) > 0.8, "ball IoU {:.2}", best(&ball));
+        // No piece of the lit table is an object.
+        let table_only = objects
+            .iter()
+            .filter(|m| m.iou(&cup) < 0.3 && m.iou(&ball) < 0.3)
+            // The arm reaching in (alone or with the ball it touches) is a region too.
+            .filter(|m| !m.get(180, 200))
+            .count();
+        assert_eq!(table_only, 0, "table pieces among {:?}", objects.iter().map(|m| (m.bbox(), m.area())).collect::<Vec<_>>());
     }
 
     #[test]
