@@ -106,7 +106,10 @@ fn identical_twins_are_told_apart_by_the_layout() {
             g.tie_break.describe()
         );
         assert!(
-            matches!(g.tie_break, TieBreak::Layout { .. } | TieBreak::Scene { .. }),
+            matches!(
+                g.tie_break,
+                TieBreak::Layout { .. } | TieBreak::Scene { .. }
+            ),
             "twin {i}: {}",
             g.tie_break.describe()
         );

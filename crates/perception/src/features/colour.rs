@@ -27,8 +27,8 @@ pub fn colour_histogram(image: &RgbImage, mask: &Mask, side_px: u32) -> Option<V
         );
         let crop = image::imageops::crop_imm(image, b.x0, b.y0, b.width(), b.height()).to_image();
         let small = image::imageops::resize(&crop, w, h, image::imageops::FilterType::Triangle);
-        let small_mask = Mask::from_fn(b.width(), b.height(), |x, y| mask.get(x + b.x0, y + b.y0))
-            .resized(w, h);
+        let small_mask =
+            Mask::from_fn(b.width(), b.height(), |x, y| mask.get(x + b.x0, y + b.y0)).resized(w, h);
         return histogram(&small, &small_mask);
     }
     histogram(image, mask)
@@ -70,7 +70,11 @@ fn histogram(image: &RgbImage, mask: &Mask) -> Option<Vec<f32>> {
 
 /// Bhattacharyya coefficient of two normalised histograms: 1 for identical, 0 for disjoint.
 pub fn histogram_similarity(p: &[f32], q: &[f32]) -> f32 {
-    p.iter().zip(q).map(|(a, b)| (a * b).sqrt()).sum::<f32>().min(1.0)
+    p.iter()
+        .zip(q)
+        .map(|(a, b)| (a * b).sqrt())
+        .sum::<f32>()
+        .min(1.0)
 }
 
 /// sRGB (D65) to CIE Lab.

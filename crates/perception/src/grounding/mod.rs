@@ -149,7 +149,11 @@ impl Grounder {
                 let object = i < objects;
                 Some(Candidate {
                     colour: if object {
-                        crate::features::colour_histogram(robot, &mask, self.config.scene.colour_side_px)
+                        crate::features::colour_histogram(
+                            robot,
+                            &mask,
+                            self.config.scene.colour_side_px,
+                        )
                     } else {
                         None
                     },
@@ -266,6 +270,7 @@ impl Grounder {
         } else {
             vec![true; allowed.len()]
         };
+        tracing::debug!("gaze patch pin {:.1?}", started.elapsed());
         if self.config.scene.enabled {
             // The gazed object must hold the pinned patch, when there is one.
             match scene::match_scene(self, ego, gaze, view, &allowed) {

@@ -77,7 +77,9 @@ pub(crate) fn match_scene(
     if !robot.iter().any(|&i| allowed[i]) {
         return Err("no whole object holds the pinned gaze patch".into());
     }
+    let started = std::time::Instant::now();
     let objects = ego_objects(g, ego, gaze)?;
+    let t_objects = started.elapsed();
     let gazed = objects
         .iter()
         .position(|o| o.mask.contains_point(gaze))
@@ -160,7 +162,10 @@ pub(crate) fn match_scene(
             .iter()
             .map(|o| (o.centroid.u as i32, o.centroid.v as i32, o.mask.area()))
             .collect::<Vec<_>>(),
-        others.iter().map(|(i, js)| (*i, js.len())).collect::<Vec<_>>()
+        others
+            .iter()
+            .map(|(i, js)| (*i, js.len()))
+            .collect::<Vec<_>>()
     );
     // Near-collinear triangles flip orientation with small errors; only clear ones count.
     let side = |m: &Mask| m.area().max(1) as f32;
@@ -205,7 +210,11 @@ pub(crate) fn match_scene(
                 .collect::<Vec<_>>()
         );
         let (context, agreeing) = search.best;
-        scored.push((t, config.appearance_weight * sims[gazed][t] + context, agreeing));
+        scored.push((
+            t,
+            config.appearance_weight * sims[gazed][t] + context,
+            agreeing,
+        ));
     }
     scored.sort_by(|a, b| b.1.total_cmp(&a.1));
     let (chosen, best_score, context) = scored[0];
@@ -215,7 +224,8 @@ pub(crate) fn match_scene(
         .find(|s| distinct(s.0, chosen))
         .map_or(1.0, |s| best_score - s.1);
     tracing::debug!(
-        "scene: {} ego objects ({} in context), {} robot objects, hypotheses {:?}",
+        "scene: ego objects {t_objects:.1?}, matching {:.1?}; {} ego objects ({} in context), {} robot objects, hypotheses {:?}",
+        started.elapsed() - t_objects,
         objects.len(),
         others.len(),
         robot.len(),
@@ -245,9 +255,9 @@ pub(crate) fn match_scene(
         margin,
         context,
         layout_decided: chosen != order[0],
-        look_alikes: hypotheses
-            .iter()
-            .any(|&j| j != chosen && distinct(j, chosen) && top - sims[gazed][j] <= g.config().twin_margin),
+        look_alikes: hypotheses.iter().any(|&j| {
+            j != chosen && distinct(j, chosen) && top - sims[gazed][j] <= g.config().twin_margin
+        }),
         reference: Reference {
             mask: e.mask.clone(),
             region,
@@ -324,11 +334,7 @@ impl Search<'_> {
 }
 
 /// Whole objects in an ego window around the gaze, with their descriptors.
-fn ego_objects(
-    g: &Grounder,
-    ego: &RgbImage,
-    gaze: PixelPoint,
-) -> Result<Vec<EgoObject>, NoScene> {
+fn ego_objects(g: &Grounder, ego: &RgbImage, gaze: PixelPoint) -> Result<Vec<EgoObject>, NoScene> {
     let config = &g.config().scene;
     let (w, h) = ego.dimensions();
     let side = ((w.max(h) as f32 * config.ego_window_frac) as u32).max(64);
@@ -354,14 +360,14 @@ fn ego_objects(
         }
     }
     let masks = distinct;
-    // One zoom for the window, set by the object at the gaze (or the median object).
+    // One zoom for the whole window, set by the object at the gaze (or the median object); the
+    // window is large, so fewer cells per object than point-prompt matching uses.
     let at_gaze = masks.iter().find(|m| m.contains_point(gaze));
     let reference_side = at_gaze
         .or_else(|| masks.get(masks.len() / 2))
         .and_then(Mask::bbox)
         .map_or(32, |b| b.width().max(b.height()).max(1));
-    let zoom = (g.config().ego_cells_across * g.features().patch_px() as f32
-        / reference_side as f32)
+    let zoom = (config.ego_cells_across * g.features().patch_px() as f32 / reference_side as f32)
         .clamp(0.25, 8.0);
     let region = PixelBox {
         x0,

@@ -188,7 +188,13 @@ impl GraphSegmenter {
         max_frac: f32,
         keep: impl Fn(&LabelMap, &Component) -> bool,
     ) -> Vec<Mask> {
-        self.filtered_with(maps, maps.last().filter(|m| m.background.is_some()), min_frac, max_frac, keep)
+        self.filtered_with(
+            maps,
+            maps.last().filter(|m| m.background.is_some()),
+            min_frac,
+            max_frac,
+            keep,
+        )
     }
 
     /// [`Self::filtered`] with an explicit blob map whose background removes table pieces.
@@ -749,7 +755,10 @@ fn hull_rows(map: &LabelMap, label: u32) -> Vec<Option<(usize, usize)>> {
             }
         }
         if lo <= hi {
-            *span = Some((lo.max(0.0).round() as usize, (hi.round() as usize).min(w - 1)));
+            *span = Some((
+                lo.max(0.0).round() as usize,
+                (hi.round() as usize).min(w - 1),
+            ));
         }
     }
     spans
@@ -1114,7 +1123,15 @@ mod tests {
             // The arm reaching in (alone or with the ball it touches) is a region too.
             .filter(|m| !m.get(180, 200))
             .count();
-        assert_eq!(table_only, 0, "table pieces among {:?}", objects.iter().map(|m| (m.bbox(), m.area())).collect::<Vec<_>>());
+        assert_eq!(
+            table_only,
+            0,
+            "table pieces among {:?}",
+            objects
+                .iter()
+                .map(|m| (m.bbox(), m.area()))
+                .collect::<Vec<_>>()
+        );
     }
 
     #[test]
