@@ -130,7 +130,7 @@ pub(crate) fn global_patch(
     view: &RobotView,
     min_zncc: f32,
     distinct: f32,
-) -> Option<PixelPoint> {
+) -> Option<(PixelPoint, f32)> {
     let template = ego_template(ego, gaze, 1.0)?;
     let full = gaze2act_messages::PixelBox {
         x0: 0,
@@ -141,7 +141,7 @@ pub(crate) fn global_patch(
     let peaks = zncc_peaks(&template, &view.gray, full)?;
     let ((x, y), z) = peaks.first;
     (z >= min_zncc && z - peaks.second >= distinct)
-        .then(|| PixelPoint::new(x as f32 + 0.5, y as f32 + 0.5))
+        .then(|| (PixelPoint::new(x as f32 + 0.5, y as f32 + 0.5), z))
 }
 
 /// The best ZNCC position and the best score outside a template's reach of it, from one

@@ -260,20 +260,23 @@ impl Grounder {
         } else {
             None
         };
-        let allowed: Vec<bool> = view
-            .candidates
-            .iter()
-            .map(|c| pinned.is_none_or(|p| c.mask.contains_point(p)))
-            .collect();
-        let allowed = if allowed.iter().any(|&a| a) {
-            allowed
-        } else {
-            vec![true; allowed.len()]
+        let allowed_by = |pin: Option<PixelPoint>| {
+            let allowed: Vec<bool> = view
+                .candidates
+                .iter()
+                .map(|c| pin.is_none_or(|p| c.mask.contains_point(p)))
+                .collect();
+            if allowed.iter().any(|&a| a) {
+                allowed
+            } else {
+                vec![true; allowed.len()]
+            }
         };
-        tracing::debug!("gaze patch pin {:.1?}", started.elapsed());
+        let allowed = allowed_by(pinned.map(|(p, _)| p));
+        tracing::debug!("gaze patch pin {pinned:?} ({:.1?})", started.elapsed());
         if self.config.scene.enabled {
             // The gazed object must hold the pinned patch, when there is one.
-            match scene::match_scene(self, ego, gaze, view, &allowed) {
+            match scene::match_scene(self, ego, gaze, view, pinned.map(|(p, _)| p)) {
                 Ok(m) => return self.finish_scene(ego, gaze, view, m),
                 Err(why) => tracing::debug!("scene matching not used: {why}"),
             }

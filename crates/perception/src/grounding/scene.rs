@@ -65,7 +65,7 @@ pub(crate) fn match_scene(
     ego: &RgbImage,
     gaze: PixelPoint,
     view: &RobotView,
-    allowed: &[bool],
+    pin: Option<PixelPoint>,
 ) -> Result<SceneMatch, NoScene> {
     let config = &g.config().scene;
     let robot: Vec<usize> = (0..view.candidates.len())
@@ -73,9 +73,6 @@ pub(crate) fn match_scene(
         .collect();
     if robot.is_empty() {
         return Err("no whole objects in the robot view".into());
-    }
-    if !robot.iter().any(|&i| allowed[i]) {
-        return Err("no whole object holds the pinned gaze patch".into());
     }
     let started = std::time::Instant::now();
     let objects = ego_objects(g, ego, gaze)?;
@@ -99,6 +96,31 @@ pub(crate) fn match_scene(
                 .map(|(i, _)| i)
         })
         .ok_or_else(|| "no whole ego object at the gaze".to_string())?;
+    // The gaze patch was found at the ego's own scale: it pins the target only where the
+    // object appears at about that scale (stereo-like views); across a large change of view a
+    // uniform patch correlates anywhere.
+    let ego_area = objects[gazed].mask.area().max(1) as f32;
+    let same_scale = |i: usize| {
+        let ratio = (view.candidates[i].area as f32 / ego_area).sqrt();
+        (1.0 / PIN_MAX_SCALE..=PIN_MAX_SCALE).contains(&ratio)
+    };
+    let pinned: Vec<bool> = robot
+        .iter()
+        .map(|&i| pin.is_some_and(|p| view.candidates[i].mask.contains_point(p)) && same_scale(i))
+        .collect();
+    if let Some(p) = pin
+        && !robot
+            .iter()
+            .any(|&i| view.candidates[i].mask.contains_point(p))
+    {
+        // The views look alike at the gaze, but not as whole objects: the patch knows better.
+        return Err("the pinned gaze patch lies outside every whole object".into());
+    }
+    let allowed: Vec<bool> = if pinned.iter().any(|&p| p) {
+        robot.iter().zip(&pinned).map(|(_, &p)| p).collect()
+    } else {
+        vec![true; robot.len()]
+    };
     let sims: Vec<Vec<f32>> = objects
         .iter()
         .map(|e| {
@@ -125,19 +147,23 @@ pub(crate) fn match_scene(
     order.sort_by(|&a, &b| sims[gazed][b].total_cmp(&sims[gazed][a]));
     let top = order
         .iter()
-        .filter(|&&j| allowed[robot[j]])
+        .filter(|&&j| allowed[j])
         .map(|&j| sims[gazed][j])
         .fold(f32::NEG_INFINITY, f32::max);
-    let hypotheses: Vec<usize> = order
-        .iter()
-        .copied()
-        .filter(|&j| {
-            allowed[robot[j]]
-                && sims[gazed][j].is_finite()
-                && top - sims[gazed][j] <= config.hypothesis_margin
-        })
-        .take(config.max_hypotheses)
-        .collect();
+    // One hypothesis per object: the best-looking of its granularities.
+    let mut hypotheses: Vec<usize> = Vec::new();
+    for &j in &order {
+        if hypotheses.len() == config.max_hypotheses {
+            break;
+        }
+        if allowed[j]
+            && sims[gazed][j].is_finite()
+            && top - sims[gazed][j] <= config.hypothesis_margin
+            && hypotheses.iter().all(|&h| distinct(h, j))
+        {
+            hypotheses.push(j);
+        }
+    }
     if hypotheses.is_empty() {
         return Err("no robot object is comparable with the gazed one".into());
     }
@@ -265,6 +291,9 @@ pub(crate) fn match_scene(
         },
     })
 }
+
+/// A pinned object may look at most this much larger or smaller (linear) than the ego object.
+const PIN_MAX_SCALE: f32 = 1.5;
 
 /// Depth-first search over matchings of the context objects for one hypothesis.
 struct Search<'a> {
