@@ -133,8 +133,8 @@ pub struct SceneConfig {
     /// The ego window segmented for objects, as a fraction of the ego image's longer side,
     /// centred on the gaze. Default 0.5.
     pub ego_window_frac: f32,
-    /// The ego window is zoomed so the gazed object spans about this many feature cells (fewer
-    /// is faster: 4 halves the ego time, at some accuracy on transparent objects). Default 10.
+    /// Each ego object's neighbourhood is zoomed so the object spans about this many feature
+    /// cells. Default 10.
     pub ego_cells_across: f32,
     /// A gaze this close (ego pixels) to an object's outline still selects it. Default 4.
     pub gaze_slack_px: f32,

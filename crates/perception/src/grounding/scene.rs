@@ -9,7 +9,7 @@
 //! objects form (a plane-to-plane homography does), so a twin on the wrong side of an anchor
 //! costs its match. That is what tells identical twins apart.
 
-use gaze2act_messages::{PixelBox, PixelPoint};
+use gaze2act_messages::PixelPoint;
 use image::RgbImage;
 
 use super::coarse::{Reference, grow};
@@ -135,13 +135,23 @@ pub(crate) fn match_scene(
                 .collect()
         })
         .collect();
-    let distinct = |a: usize, b: usize| {
-        !same_object(
-            &view.candidates[robot[a]].mask,
-            &view.candidates[robot[b]].mask,
-            g.config().same_object_iou,
-        )
-    };
+    // Pairwise "different objects" among the robot objects, computed once: the search asks
+    // it at every step.
+    let n_robot = robot.len();
+    let mut distinct_table = vec![true; n_robot * n_robot];
+    for a in 0..n_robot {
+        distinct_table[a * n_robot + a] = false;
+        for b in a + 1..n_robot {
+            let d = !same_object(
+                &view.candidates[robot[a]].mask,
+                &view.candidates[robot[b]].mask,
+                g.config().same_object_iou,
+            );
+            distinct_table[a * n_robot + b] = d;
+            distinct_table[b * n_robot + a] = d;
+        }
+    }
+    let distinct = |a: usize, b: usize| distinct_table[a * n_robot + b];
     // Hypotheses: the robot objects that look most like the gazed one.
     let mut order: Vec<usize> = (0..robot.len()).collect();
     order.sort_by(|&a, &b| sims[gazed][b].total_cmp(&sims[gazed][a]));
@@ -196,6 +206,15 @@ pub(crate) fn match_scene(
     // Near-collinear triangles flip orientation with small errors; only clear ones count.
     let side = |m: &Mask| m.area().max(1) as f32;
     let ego_tol = config.min_triangle * side(&objects[gazed].mask);
+    let mut bounds = vec![0f32; others.len() + 1];
+    for k in (0..others.len()).rev() {
+        let (i, js) = &others[k];
+        let gain = js
+            .iter()
+            .map(|&j| sims[*i][j] - config.min_context_similarity)
+            .fold(0.0, f32::max);
+        bounds[k] = bounds[k + 1] + gain;
+    }
     let mut scored: Vec<(usize, f32, usize)> = Vec::new();
     for &t in &hypotheses {
         let robot_tol = config.min_triangle * side(&view.candidates[robot[t]].mask);
@@ -213,6 +232,7 @@ pub(crate) fn match_scene(
             best: (f32::NEG_INFINITY, 0),
             best_pairs: Vec::new(),
             visits: 0,
+            bound: bounds.clone(),
         };
         // With the layout off, appearance alone decides (and look-alikes stay ambiguous).
         if g.config().layout.enabled {
@@ -312,6 +332,8 @@ struct Search<'a> {
     best: (f32, usize),
     best_pairs: Vec<(usize, usize)>,
     visits: usize,
+    /// `bound[k]`: the most context objects `k..` can add.
+    bound: Vec<f32>,
 }
 
 /// Most leaves one hypothesis's search visits.
@@ -319,6 +341,10 @@ const MAX_VISITS: usize = 20_000;
 
 impl Search<'_> {
     fn run(&mut self, k: usize, score: f32) {
+        // What the remaining objects could add at best: stop when that cannot beat the best.
+        if score + self.bound[k] <= self.best.0 {
+            return;
+        }
         if k == self.others.len() || self.visits >= MAX_VISITS {
             self.visits += 1;
             if score > self.best.0 {
@@ -389,32 +415,30 @@ fn ego_objects(g: &Grounder, ego: &RgbImage, gaze: PixelPoint) -> Result<Vec<Ego
         }
     }
     let masks = distinct;
-    // One zoom for the whole window, set by the object at the gaze (or the median object); the
-    // window is large, so fewer cells per object than point-prompt matching uses.
-    let at_gaze = masks.iter().find(|m| m.contains_point(gaze));
-    let reference_side = at_gaze
-        .or_else(|| masks.get(masks.len() / 2))
-        .and_then(Mask::bbox)
-        .map_or(32, |b| b.width().max(b.height()).max(1));
-    let zoom = (config.ego_cells_across * g.features().patch_px() as f32 / reference_side as f32)
-        .clamp(0.25, 8.0);
-    let region = PixelBox {
-        x0,
-        y0,
-        x1: x0 + cw,
-        y1: y0 + ch,
-    };
-    let map = extract_region(g.features(), ego, region, zoom)
-        .map_err(|e| format!("ego features: {e}"))?;
-    Ok(masks
-        .into_iter()
-        .filter_map(|mask| {
-            Some(EgoObject {
-                centroid: mask.centroid()?,
-                feature: map.masked_mean(&mask, g.config().min_cell_coverage)?,
-                colour: colour_histogram(ego, &mask, config.colour_side_px)?,
-                mask,
-            })
-        })
-        .collect())
+    // Each object's features on its own neighbourhood, zoomed so it spans
+    // `ego_cells_across` cells: far objects are small in a wide first-person view.
+    let patch = g.features().patch_px() as f32;
+    let mut objects = Vec::with_capacity(masks.len());
+    for mask in masks {
+        let Some(b) = mask.bbox() else { continue };
+        let region = grow(b, 0.5, w, h);
+        let zoom = (config.ego_cells_across * patch / b.width().max(b.height()).max(1) as f32)
+            .clamp(0.25, 8.0);
+        let map = extract_region(g.features(), ego, region, zoom)
+            .map_err(|e| format!("ego features: {e}"))?;
+        let (Some(centroid), Some(feature), Some(colour)) = (
+            mask.centroid(),
+            map.masked_mean(&mask, g.config().min_cell_coverage),
+            colour_histogram(ego, &mask, config.colour_side_px),
+        ) else {
+            continue;
+        };
+        objects.push(EgoObject {
+            mask,
+            centroid,
+            feature,
+            colour,
+        });
+    }
+    Ok(objects)
 }
