@@ -151,12 +151,23 @@ pub struct SceneConfig {
     /// A context object's match needs at least this similarity, and contributes what it has
     /// above it. Default 0.6.
     pub min_context_similarity: f32,
+    /// A context match must be within this of the ego object's best match and of the robot
+    /// object's best ego match (mutual near-best). Default 0.2.
+    pub context_margin: f32,
     /// Most robot matches tried per context object. Default 3.
     pub matches_per_object: usize,
     /// Most context objects. Default 7.
     pub max_context_objects: usize,
     /// Score lost per triangle whose orientation a match flips. Default 0.5.
     pub orientation_penalty: f32,
+    /// With four or more matched pairs, one affine map must explain them: each pair's residual
+    /// is measured in units of this fraction of the robot image diagonal (capped at 1)…
+    /// Default 0.1.
+    pub metric_tol_frac: f32,
+    /// … and the sum costs this much score. 0 (the default) turns the check off: the robot's
+    /// hands, held above the table, are anchors no planar map explains, and on the object-level
+    /// suite the check lost as many cases as it won.
+    pub metric_weight: f32,
     /// Triangles smaller than this many times the gazed object's area (in each view) are too
     /// flat for their orientation to count. Default 1.
     pub min_triangle: f32,
@@ -178,9 +189,12 @@ impl Default for SceneConfig {
             hypothesis_margin: 0.15,
             max_hypotheses: 5,
             min_context_similarity: 0.6,
+            context_margin: 0.2,
             matches_per_object: 3,
             max_context_objects: 7,
             orientation_penalty: 0.5,
+            metric_tol_frac: 0.1,
+            metric_weight: 0.0,
             min_triangle: 1.0,
             appearance_weight: 4.0,
             ambiguous_margin: 0.05,

@@ -181,8 +181,19 @@ pub(crate) fn match_scene(
     let mut others: Vec<(usize, Vec<usize>)> = (0..objects.len())
         .filter(|&i| i != gazed && !same_object(&objects[i].mask, &objects[gazed].mask, 0.3))
         .map(|i| {
+            // Only near-best matches in both directions: a context object that could match
+            // anything (a spurious piece of wall) would fit every hypothesis.
+            let best_of_i = sims[i].iter().copied().fold(f32::NEG_INFINITY, f32::max);
             let mut js: Vec<usize> = (0..robot.len())
-                .filter(|&j| sims[i][j] >= config.min_context_similarity)
+                .filter(|&j| {
+                    let best_of_j = (0..objects.len())
+                        .filter(|&e| e != gazed)
+                        .map(|e| sims[e][j])
+                        .fold(f32::NEG_INFINITY, f32::max);
+                    sims[i][j] >= config.min_context_similarity
+                        && sims[i][j] >= best_of_i - config.context_margin
+                        && sims[i][j] >= best_of_j - config.context_margin
+                })
                 .collect();
             js.sort_by(|&a, &b| sims[i][b].total_cmp(&sims[i][a]));
             js.truncate(config.matches_per_object);
@@ -233,6 +244,9 @@ pub(crate) fn match_scene(
             best_pairs: Vec::new(),
             visits: 0,
             bound: bounds.clone(),
+            metric_tol: config.metric_tol_frac
+                * ((view.width as f32).powi(2) + (view.height as f32).powi(2)).sqrt(),
+            metric_weight: config.metric_weight,
         };
         // With the layout off, appearance alone decides (and look-alikes stay ambiguous).
         if g.config().layout.enabled {
@@ -334,6 +348,52 @@ struct Search<'a> {
     visits: usize,
     /// `bound[k]`: the most context objects `k..` can add.
     bound: Vec<f32>,
+    metric_tol: f32,
+    metric_weight: f32,
+}
+
+/// A least-squares affine map between two views' points.
+struct Affine {
+    /// Rows `[a, b, c]`: `x' = a·u + b·v + c`, then `y'`.
+    rows: [[f32; 3]; 2],
+    /// Centre subtracted before fitting (conditioning).
+    centre: (f32, f32),
+}
+
+impl Affine {
+    fn fit(pairs: &[(PixelPoint, PixelPoint)]) -> Option<Self> {
+        let n = pairs.len() as f32;
+        let centre = (
+            pairs.iter().map(|p| p.0.u).sum::<f32>() / n,
+            pairs.iter().map(|p| p.0.v).sum::<f32>() / n,
+        );
+        let mut ata = nalgebra::Matrix3::<f64>::zeros();
+        let mut atx = nalgebra::Vector3::<f64>::zeros();
+        let mut aty = nalgebra::Vector3::<f64>::zeros();
+        for (e, r) in pairs {
+            let a = nalgebra::Vector3::new(
+                f64::from(e.u - centre.0),
+                f64::from(e.v - centre.1),
+                1.0,
+            );
+            ata += a * a.transpose();
+            atx += a * f64::from(r.u);
+            aty += a * f64::from(r.v);
+        }
+        let inv = ata.try_inverse()?;
+        let (x, y) = (inv * atx, inv * aty);
+        let row = |v: nalgebra::Vector3<f64>| [v[0] as f32, v[1] as f32, v[2] as f32];
+        Some(Self {
+            rows: [row(x), row(y)],
+            centre,
+        })
+    }
+
+    fn apply(&self, p: PixelPoint) -> (f32, f32) {
+        let (u, v) = (p.u - self.centre.0, p.v - self.centre.1);
+        let [a, b] = &self.rows;
+        (a[0] * u + a[1] * v + a[2], b[0] * u + b[1] * v + b[2])
+    }
 }
 
 /// Most leaves one hypothesis's search visits.
@@ -348,8 +408,11 @@ impl Search<'_> {
         if k == self.others.len() || self.visits >= MAX_VISITS {
             self.visits += 1;
             if score > self.best.0 {
-                self.best = (score, self.matched.len() - 1);
-                self.best_pairs = self.matched.clone();
+                let score = score - self.metric_cost();
+                if score > self.best.0 {
+                    self.best = (score, self.matched.len() - 1);
+                    self.best_pairs = self.matched.clone();
+                }
             }
             return;
         }
@@ -367,6 +430,33 @@ impl Search<'_> {
             self.run(k + 1, score + gain);
             self.matched.pop();
         }
+    }
+
+    /// How badly one affine map explains all matched pairs (hypothesis included): the sum of
+    /// squared residuals in units of `metric_tol`, each capped at 1, times `metric_weight`.
+    /// Orientation alone cannot tell two look-alikes on the same side of every anchor apart;
+    /// distances can. Needs four pairs (three fix an affine map exactly).
+    fn metric_cost(&self) -> f32 {
+        if self.matched.len() < 4 || self.metric_weight <= 0.0 {
+            return 0.0;
+        }
+        let pairs: Vec<(PixelPoint, PixelPoint)> = self
+            .matched
+            .iter()
+            .map(|&(e, r)| (self.ego[e], self.robot[r]))
+            .collect();
+        let Some(fit) = Affine::fit(&pairs) else {
+            return 0.0;
+        };
+        let tol2 = self.metric_tol * self.metric_tol;
+        let cost: f32 = pairs
+            .iter()
+            .map(|(e, r)| {
+                let (x, y) = fit.apply(*e);
+                (((x - r.u).powi(2) + (y - r.v).powi(2)) / tol2).min(1.0)
+            })
+            .sum();
+        self.metric_weight * cost
     }
 
     /// Triangles of the new pair with two matched pairs whose orientation differs between views.

@@ -157,6 +157,7 @@ impl GraphSegmenter {
                 } else {
                     count
                 };
+                let mean_rgb = mean_colours(&labels, count, &work);
                 LabelMap {
                     width: w as usize,
                     height: h as usize,
@@ -167,6 +168,7 @@ impl GraphSegmenter {
                     labels,
                     count,
                     background: None,
+                    mean_rgb,
                 }
             })
             .collect();
@@ -637,6 +639,47 @@ fn support_holes(map: &LabelMap, support_frac: f32, min_enclosure: f32) -> Vec<L
                     r[map.labels[i] as usize] = true;
                 }
             }
+            // The reaching body continues through neighbouring segments of its own colour (a
+            // hand at the end of an arm), not through an object it touches.
+            if !map.mean_rgb.is_empty() {
+                let mut pairs: Vec<(u32, u32)> = Vec::new();
+                for i in 0..n {
+                    if comp[i] == 0 {
+                        continue;
+                    }
+                    let (x, y) = (i % w, i / w);
+                    for j in [(x + 1 < w).then(|| i + 1), (y + 1 < h).then(|| i + w)]
+                        .into_iter()
+                        .flatten()
+                    {
+                        let (a, b) = (map.labels[i], map.labels[j]);
+                        if a != b && comp[j] == comp[i] {
+                            pairs.push((a.min(b), a.max(b)));
+                        }
+                    }
+                }
+                pairs.sort_unstable();
+                pairs.dedup();
+                let close = |a: u32, b: u32| {
+                    let (ma, mb) = (map.mean_rgb[a as usize], map.mean_rgb[b as usize]);
+                    let d2: f32 = (0..3).map(|c| (ma[c] - mb[c]).powi(2)).sum();
+                    d2 <= REACH_COLOUR_STEP * REACH_COLOUR_STEP
+                };
+                loop {
+                    let mut grew = false;
+                    for &(a, b) in &pairs {
+                        let (ra, rb) = (r[a as usize], r[b as usize]);
+                        if ra != rb && close(a, b) {
+                            r[a as usize] = true;
+                            r[b as usize] = true;
+                            grew = true;
+                        }
+                    }
+                    if !grew {
+                        break;
+                    }
+                }
+            }
             r
         };
         let mut sub = vec![0u32; n];
@@ -701,6 +744,7 @@ fn support_holes(map: &LabelMap, support_frac: f32, min_enclosure: f32) -> Vec<L
             labels,
             count: count as usize,
             background: Some(0),
+            mean_rgb: Vec::new(),
         };
         if sub_count > 1 {
             out.push(as_map(sub_labels, sub_count));
@@ -711,6 +755,10 @@ fn support_holes(map: &LabelMap, support_frac: f32, min_enclosure: f32) -> Vec<L
     }
     out
 }
+
+/// A segment joins a body reaching in from outside when its mean colour is this close (RGB
+/// distance) to a neighbouring segment of that body.
+const REACH_COLOUR_STEP: f32 = 30.0;
 
 /// Objects are at least this many working pixels across either way.
 const MIN_OBJECT_SIDE: usize = 3;
@@ -802,6 +850,7 @@ fn foreground_blobs(maps: &[LabelMap], background_frac: f32) -> Option<LabelMap>
         labels,
         count,
         background: Some(0),
+        mean_rgb: Vec::new(),
         ..first.clone()
     })
 }
@@ -956,6 +1005,25 @@ fn merge_soft_boundaries(labels: &mut [u32], count: usize, img: &RgbImage, max_s
         *l = sets.find(*l);
     }
     renumber(labels)
+}
+
+/// Mean colour of each label `0..count`.
+fn mean_colours(labels: &[u32], count: usize, img: &RgbImage) -> Vec<[f32; 3]> {
+    let px = img.as_raw();
+    let mut sums = vec![[0f64; 4]; count];
+    for (i, &l) in labels.iter().enumerate() {
+        let s = &mut sums[l as usize];
+        for c in 0..3 {
+            s[c] += f64::from(px[i * 3 + c]);
+        }
+        s[3] += 1.0;
+    }
+    sums.iter()
+        .map(|s| {
+            let n = s[3].max(1.0);
+            [(s[0] / n) as f32, (s[1] / n) as f32, (s[2] / n) as f32]
+        })
+        .collect()
 }
 
 /// Renumbers labels to `0..count` in order of first appearance; returns `count`.

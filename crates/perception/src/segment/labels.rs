@@ -19,6 +19,8 @@ pub struct LabelMap {
     pub count: usize,
     /// A label that is not a region of its own (the background of a blob map).
     pub background: Option<u32>,
+    /// Mean working-image colour per label (segmentations only; empty for derived maps).
+    pub mean_rgb: Vec<[f32; 3]>,
 }
 
 /// One component's statistics at working resolution.
