@@ -248,39 +248,43 @@ impl Grounder {
             });
         }
         let started = std::time::Instant::now();
-        // A strong, unique patch match pins the candidates to those holding it.
-        let pinned = if self.config.refine_pixels {
-            fine::global_patch(
-                ego,
-                gaze,
-                view,
-                self.config.pin_min_zncc,
-                self.config.pin_distinct,
-            )
-        } else {
-            None
+        // A strong, unique patch match pins the candidates to those holding it. It costs a scan
+        // of the whole robot image, so it is computed only when asked for.
+        let pin_cell = std::cell::OnceCell::new();
+        let pin = || {
+            *pin_cell.get_or_init(|| {
+                let t = std::time::Instant::now();
+                let pinned = if self.config.refine_pixels {
+                    fine::global_patch(
+                        ego,
+                        gaze,
+                        view,
+                        self.config.pin_min_zncc,
+                        self.config.pin_distinct,
+                    )
+                } else {
+                    None
+                };
+                tracing::debug!("gaze patch pin {pinned:?} ({:.1?})", t.elapsed());
+                pinned
+            })
         };
-        let allowed_by = |pin: Option<PixelPoint>| {
-            let allowed: Vec<bool> = view
-                .candidates
-                .iter()
-                .map(|c| pin.is_none_or(|p| c.mask.contains_point(p)))
-                .collect();
-            if allowed.iter().any(|&a| a) {
-                allowed
-            } else {
-                vec![true; allowed.len()]
-            }
-        };
-        let allowed = allowed_by(pinned.map(|(p, _)| p));
-        tracing::debug!("gaze patch pin {pinned:?} ({:.1?})", started.elapsed());
         if self.config.scene.enabled {
-            // The gazed object must hold the pinned patch, when there is one.
-            match scene::match_scene(self, ego, gaze, view, pinned.map(|(p, _)| p)) {
+            match scene::match_scene(self, ego, gaze, view, &|| pin().map(|(p, _)| p)) {
                 Ok(m) => return self.finish_scene(ego, gaze, view, m),
                 Err(why) => tracing::debug!("scene matching not used: {why}"),
             }
         }
+        let allowed: Vec<bool> = view
+            .candidates
+            .iter()
+            .map(|c| pin().is_none_or(|(p, _)| c.mask.contains_point(p)))
+            .collect();
+        let allowed = if allowed.iter().any(|&a| a) {
+            allowed
+        } else {
+            vec![true; allowed.len()]
+        };
         let references = coarse::references(self, ego, gaze)?;
         let t_refs = started.elapsed();
         let mut choice = coarse::choose(&self.config, &references, view, &allowed);

@@ -65,7 +65,7 @@ pub(crate) fn match_scene(
     ego: &RgbImage,
     gaze: PixelPoint,
     view: &RobotView,
-    pin: Option<PixelPoint>,
+    pin: &dyn Fn() -> Option<PixelPoint>,
 ) -> Result<SceneMatch, NoScene> {
     let config = &g.config().scene;
     let robot: Vec<usize> = (0..view.candidates.len())
@@ -103,6 +103,12 @@ pub(crate) fn match_scene(
     let same_scale = |i: usize| {
         let ratio = (view.candidates[i].area as f32 / ego_area).sqrt();
         (1.0 / PIN_MAX_SCALE..=PIN_MAX_SCALE).contains(&ratio)
+    };
+    // Only worth a scan of the robot image when some object is at the ego's scale.
+    let pin = if robot.iter().any(|&i| same_scale(i)) {
+        pin()
+    } else {
+        None
     };
     let pinned: Vec<bool> = robot
         .iter()
