@@ -173,6 +173,10 @@ pub struct SceneConfig {
     pub min_triangle: f32,
     /// Weight of the gazed object's own appearance in a hypothesis's score. Default 4.
     pub appearance_weight: f32,
+    /// Objects at least this elongated (sqrt of the ratio of their second moments) in both views
+    /// get `p_t` by the gaze's position along their axis (hammer head, neck, handle) instead of
+    /// feature matching. 0 turns it off. Default 2.5.
+    pub axis_min_elongation: f32,
     /// Hypothesis margin under which the answer is ambiguous. Default 0.05.
     pub ambiguous_margin: f32,
 }
@@ -198,6 +202,7 @@ impl Default for SceneConfig {
             min_triangle: 1.0,
             appearance_weight: 4.0,
             ambiguous_margin: 0.05,
+            axis_min_elongation: 2.5,
         }
     }
 }

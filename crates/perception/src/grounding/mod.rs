@@ -11,6 +11,7 @@
 //!    robot cells inside `m_t` → `p_t`, refined to sub-cell and, where the views look alike,
 //!    pixel precision.
 
+mod axis;
 mod coarse;
 mod config;
 mod fine;
@@ -271,7 +272,7 @@ impl Grounder {
         };
         if self.config.scene.enabled {
             match scene::match_scene(self, ego, gaze, view, &|| pin().map(|(p, _)| p)) {
-                Ok(m) => return self.finish_scene(ego, gaze, view, m),
+                Ok(m) => return self.finish_scene(ego, gaze, robot, view, m),
                 Err(why) => tracing::debug!("scene matching not used: {why}"),
             }
         }
@@ -359,11 +360,24 @@ impl Grounder {
         &self,
         ego: &RgbImage,
         gaze: PixelPoint,
+        robot: &RgbImage,
         view: &RobotView,
         m: scene::SceneMatch,
     ) -> Result<Grounding, PerceptionError> {
         let best = &view.candidates[m.chosen];
-        let point = fine::locate(self, ego, gaze, &m.reference, view, best)?;
+        // Elongated objects (a hammer): the position along the axis carries over between views
+        // better than the look of a part seen from the other side.
+        let point = match axis::transfer(
+            ego,
+            &m.reference.mask,
+            gaze,
+            robot,
+            &best.mask,
+            self.config.scene.axis_min_elongation,
+        ) {
+            Some(p) => p,
+            None => fine::locate(self, ego, gaze, &m.reference, view, best)?,
+        };
         let bbox = best.mask.bbox().ok_or_else(|| PerceptionError::Invalid {
             what: "candidate",
             reason: "empty mask".into(),

@@ -377,11 +377,8 @@ impl Affine {
         let mut atx = nalgebra::Vector3::<f64>::zeros();
         let mut aty = nalgebra::Vector3::<f64>::zeros();
         for (e, r) in pairs {
-            let a = nalgebra::Vector3::new(
-                f64::from(e.u - centre.0),
-                f64::from(e.v - centre.1),
-                1.0,
-            );
+            let a =
+                nalgebra::Vector3::new(f64::from(e.u - centre.0), f64::from(e.v - centre.1), 1.0);
             ata += a * a.transpose();
             atx += a * f64::from(r.u);
             aty += a * f64::from(r.v);
