@@ -43,7 +43,7 @@ fn histogram(image: &RgbImage, mask: &Mask) -> Option<Vec<f32>> {
             if !mask.get(x, y) {
                 continue;
             }
-            let [l, a, bb] = lab(image.get_pixel(x, y).0);
+            let [l, a, bb] = super::lab::srgb_to_lab(image.get_pixel(x, y).0);
             // Soft binning along each axis: a pixel near a bin edge counts in both bins, so a
             // small lighting change between the views moves weight smoothly.
             let soft = |v: f32, lo: f32, hi: f32, n: usize| -> [(usize, f32); 2] {
@@ -75,31 +75,6 @@ pub fn histogram_similarity(p: &[f32], q: &[f32]) -> f32 {
         .map(|(a, b)| (a * b).sqrt())
         .sum::<f32>()
         .min(1.0)
-}
-
-/// sRGB (D65) to CIE Lab.
-fn lab([r, g, b]: [u8; 3]) -> [f32; 3] {
-    let lin = |c: u8| {
-        let c = f32::from(c) / 255.0;
-        if c <= 0.04045 {
-            c / 12.92
-        } else {
-            ((c + 0.055) / 1.055).powf(2.4)
-        }
-    };
-    let (r, g, b) = (lin(r), lin(g), lin(b));
-    let x = (0.4124 * r + 0.3576 * g + 0.1805 * b) / 0.95047;
-    let y = 0.2126 * r + 0.7152 * g + 0.0722 * b;
-    let z = (0.0193 * r + 0.1192 * g + 0.9505 * b) / 1.08883;
-    let f = |t: f32| {
-        if t > 0.008856 {
-            t.cbrt()
-        } else {
-            7.787 * t + 16.0 / 116.0
-        }
-    };
-    let (fx, fy, fz) = (f(x), f(y), f(z));
-    [116.0 * fy - 16.0, 500.0 * (fx - fy), 200.0 * (fy - fz)]
 }
 
 #[cfg(test)]

@@ -45,7 +45,6 @@ impl Default for HandcraftedConfig {
 /// Colour + gradient-orientation descriptors per cell.
 pub struct HandcraftedFeatures {
     config: HandcraftedConfig,
-    srgb_to_linear: [f32; 256],
 }
 
 const BINS: usize = 8;
@@ -68,19 +67,7 @@ impl HandcraftedFeatures {
                 config.scales
             )));
         }
-        let mut srgb_to_linear = [0f32; 256];
-        for (i, v) in srgb_to_linear.iter_mut().enumerate() {
-            let c = i as f32 / 255.0;
-            *v = if c <= 0.04045 {
-                c / 12.92
-            } else {
-                ((c + 0.055) / 1.055).powf(2.4)
-            };
-        }
-        Ok(Self {
-            config,
-            srgb_to_linear,
-        })
+        Ok(Self { config })
     }
 
     pub fn config(&self) -> &HandcraftedConfig {
@@ -155,26 +142,9 @@ impl HandcraftedFeatures {
 
     /// sRGB → CIELAB (D65), interleaved L, a, b per pixel.
     fn to_lab(&self, img: &RgbImage) -> Vec<f32> {
-        let lin = &self.srgb_to_linear;
-        let f = |t: f32| {
-            if t > 0.008_856 {
-                t.cbrt()
-            } else {
-                7.787 * t + 16.0 / 116.0
-            }
-        };
         let mut lab = Vec::with_capacity(img.as_raw().len());
         for px in img.as_raw().chunks_exact(3) {
-            let (r, g, b) = (
-                lin[px[0] as usize],
-                lin[px[1] as usize],
-                lin[px[2] as usize],
-            );
-            let x = (0.412_456 * r + 0.357_576 * g + 0.180_438 * b) / 0.950_47;
-            let y = 0.212_673 * r + 0.715_152 * g + 0.072_175 * b;
-            let z = (0.019_334 * r + 0.119_192 * g + 0.950_304 * b) / 1.088_83;
-            let (fx, fy, fz) = (f(x), f(y), f(z));
-            lab.extend_from_slice(&[116.0 * fy - 16.0, 500.0 * (fx - fy), 200.0 * (fy - fz)]);
+            lab.extend_from_slice(&super::lab::srgb_to_lab([px[0], px[1], px[2]]));
         }
         lab
     }

@@ -6,10 +6,12 @@
 
 mod colour;
 mod handcrafted;
+mod lab;
 mod map;
 
 pub use colour::{colour_histogram, histogram_similarity};
 pub use handcrafted::{HandcraftedConfig, HandcraftedFeatures};
+pub use lab::srgb_to_lab;
 mod region;
 
 pub use map::{FeatureMap, cosine};
