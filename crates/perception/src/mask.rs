@@ -13,6 +13,9 @@ pub struct Mask {
     /// A box (x0, y0, x1, y1, exclusive) that contains every inside pixel, possibly loosely:
     /// the geometry below only visits it, which keeps small masks in big frames cheap.
     bounds: [u32; 4],
+    /// Inside pixel count, kept up to date by every constructor and [`Mask::set`]: the
+    /// matching asks for it constantly.
+    area: usize,
 }
 
 impl PartialEq for Mask {
@@ -31,6 +34,7 @@ impl Mask {
             height,
             bits: vec![0; width as usize * height as usize],
             bounds: [0; 4],
+            area: 0,
         }
     }
 
@@ -40,7 +44,9 @@ impl Mask {
             height,
             bits,
             bounds: [0, 0, width, height],
+            area: 0,
         };
+        m.area = m.bits.iter().filter(|&&b| b != 0).count();
         m.bounds = m.bbox().map_or([0; 4], |b| [b.x0, b.y0, b.x1, b.y1]);
         m
     }
@@ -145,7 +151,13 @@ impl Mask {
     pub fn set(&mut self, x: u32, y: u32, inside: bool) {
         if x < self.width && y < self.height {
             let i = self.index(x, y);
+            let was = self.bits[i] != 0;
             self.bits[i] = u8::from(inside);
+            match (was, inside) {
+                (false, true) => self.area += 1,
+                (true, false) => self.area -= 1,
+                _ => {}
+            }
             if inside {
                 let b = &mut self.bounds;
                 if b[0] >= b[2] || b[1] >= b[3] {
@@ -168,10 +180,7 @@ impl Mask {
     }
 
     pub fn area(&self) -> usize {
-        let (_, y0, _, y1) = self.span();
-        (y0..y1)
-            .map(|y| self.row(y).iter().filter(|&&b| b != 0).count())
-            .sum()
+        self.area
     }
 
     pub fn is_empty(&self) -> bool {

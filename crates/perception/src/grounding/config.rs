@@ -136,6 +136,8 @@ pub struct SceneConfig {
     /// Each ego object's neighbourhood is zoomed so the object spans about this many feature
     /// cells. Default 10.
     pub ego_cells_across: f32,
+    /// Most ego objects described: the one at the gaze and those nearest it. Default 10.
+    pub max_ego_objects: usize,
     /// A gaze this close (ego pixels) to an object's outline still selects it. Default 4.
     pub gaze_slack_px: f32,
     /// Weight of the colour histogram against the feature cosine in object similarity.
@@ -187,6 +189,7 @@ impl Default for SceneConfig {
             enabled: true,
             ego_window_frac: 0.5,
             ego_cells_across: 10.0,
+            max_ego_objects: 10,
             gaze_slack_px: 4.0,
             colour_weight: 0.5,
             colour_side_px: 16,

@@ -476,5 +476,11 @@ fn non_empty(what: &'static str, image: &RgbImage) -> Result<(), PerceptionError
 
 /// Whether two masks are the same object at different granularities.
 pub(crate) fn same_object(a: &Mask, b: &Mask, iou: f32) -> bool {
-    a.iou(b) > iou || a.fraction_inside(b) > 0.7 || b.fraction_inside(a) > 0.7
+    let inter = a.intersection(b);
+    if inter == 0 {
+        return false;
+    }
+    let (aa, ab) = (a.area() as f32, b.area() as f32);
+    let inter = inter as f32;
+    inter / (aa + ab - inter) > iou || inter > 0.7 * aa || inter > 0.7 * ab
 }

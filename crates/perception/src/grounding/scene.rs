@@ -507,7 +507,20 @@ fn ego_objects(g: &Grounder, ego: &RgbImage, gaze: PixelPoint) -> Result<Vec<Ego
             distinct.push(m);
         }
     }
-    let masks = distinct;
+    // The objects nearest the gaze are the context that matters (and each costs a feature
+    // extraction): the gazed one and `max_ego_objects − 1` others.
+    let mut masks = distinct;
+    let distance = |m: &Mask| {
+        m.centroid().map_or(f32::INFINITY, |c| {
+            (c.u - gaze.u).powi(2) + (c.v - gaze.v).powi(2)
+        })
+    };
+    masks.sort_by(|a, b| {
+        b.contains_point(gaze)
+            .cmp(&a.contains_point(gaze))
+            .then(distance(a).total_cmp(&distance(b)))
+    });
+    masks.truncate(config.max_ego_objects);
     // Each object's features on its own neighbourhood, zoomed so it spans
     // `ego_cells_across` cells: far objects are small in a wide first-person view.
     let patch = g.features().patch_px() as f32;

@@ -112,12 +112,23 @@ impl GraphSegmenter {
         &self.config
     }
 
-    /// Label maps of a region of `image`, one per threshold.
+    /// Label maps of a region of `image`, one per threshold, plus the object-blob map (last,
+    /// its `background` set) when `background_frac` > 0.
     pub fn label_maps(
         &self,
         image: &RgbImage,
         offset: (u32, u32),
         region: (u32, u32),
+    ) -> Result<Vec<LabelMap>, PerceptionError> {
+        self.label_maps_with(image, offset, region, true)
+    }
+
+    fn label_maps_with(
+        &self,
+        image: &RgbImage,
+        offset: (u32, u32),
+        region: (u32, u32),
+        blobs: bool,
     ) -> Result<Vec<LabelMap>, PerceptionError> {
         let (rw, rh) = region;
         if rw == 0 || rh == 0 {
@@ -172,7 +183,8 @@ impl GraphSegmenter {
                 }
             })
             .collect();
-        if self.config.background_frac > 0.0
+        if blobs
+            && self.config.background_frac > 0.0
             && let Some(blobs) = foreground_blobs(&maps, self.config.background_frac)
         {
             maps.push(blobs);
@@ -286,7 +298,8 @@ impl Segmenter for GraphSegmenter {
     }
 
     fn objects(&self, image: &RgbImage) -> Result<Vec<Mask>, PerceptionError> {
-        let maps = self.label_maps(image, (0, 0), image.dimensions())?;
+        // Holes need the plain segmentations only.
+        let maps = self.label_maps_with(image, (0, 0), image.dimensions(), false)?;
         Ok(self.holes(&maps))
     }
 
