@@ -771,7 +771,7 @@ fn support_holes(map: &LabelMap, support_frac: f32, min_enclosure: f32) -> Vec<L
 
 /// A segment joins a body reaching in from outside when its mean colour is this close (RGB
 /// distance) to a neighbouring segment of that body.
-const REACH_COLOUR_STEP: f32 = 30.0;
+const REACH_COLOUR_STEP: f32 = 45.0;
 
 /// Objects are at least this many working pixels across either way.
 const MIN_OBJECT_SIDE: usize = 3;
