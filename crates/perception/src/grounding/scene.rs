@@ -123,7 +123,7 @@ pub(crate) fn match_scene(
         return Err("the pinned gaze patch lies outside every whole object".into());
     }
     let allowed: Vec<bool> = if pinned.iter().any(|&p| p) {
-        robot.iter().zip(&pinned).map(|(_, &p)| p).collect()
+        pinned
     } else {
         vec![true; robot.len()]
     };
