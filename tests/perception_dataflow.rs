@@ -290,10 +290,16 @@ fn demo_graph_grounds_tracks_and_prompts_every_frame() -> Result<()> {
     }
 
     // One prompted frame per tracked frame, like the robot frame, changed only near the masks.
+    let log = format!("{}\n{}", run.stdout, run.stderr);
+    let renderer_log: Vec<&str> = log
+        .lines()
+        .filter(|l| l.contains("prompt-renderer") || l.contains("prompt_renderer"))
+        .collect();
     assert_eq!(
         prompted.len(),
         tracked.len(),
-        "one prompted_image per frame"
+        "one prompted_image per frame; renderer log:\n{}",
+        renderer_log.join("\n")
     );
     let robot_at: BTreeMap<u64, &Image> = robot.iter().map(|f| (f.seq, f)).collect();
     let (mut drawn_frames, mut unchanged_frames) = (0, 0);

@@ -57,7 +57,8 @@ pub struct NodeConfig {
     pub encoding: OutputEncoding,
     /// JPEG quality 1–100 when the output is JPEG (env `JPEG_QUALITY`, default 90).
     pub jpeg_quality: u8,
-    /// Robot frames kept while their targets are on the way (env `FRAME_BUFFER`, default 30).
+    /// Robot frames kept while their targets are on the way, and targets kept while their frame
+    /// is (env `FRAME_BUFFER`, default 30).
     pub frame_buffer: usize,
 }
 

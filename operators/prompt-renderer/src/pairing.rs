@@ -4,14 +4,12 @@
 //! they wait in a buffer until their targets arrive (matched by `frame_seq`, else by stamp).
 //! A frame whose targets never come is dropped when a newer frame is paired or the buffer is
 //! full — a prompt is never drawn on a frame it was not computed for. Targets that arrive before
-//! their frame (possible when the two come over different links) wait for it.
+//! their frame (possible when the two come over different links, e.g. when a busy machine
+//! delivers the camera's queue late) wait for it, as many as frames would.
 
 use std::collections::VecDeque;
 
 use gaze2act_messages::{Image, Targets};
-
-/// Targets kept while their frame has not arrived.
-const MAX_EARLY_TARGETS: usize = 16;
 
 /// The frame buffer and the early targets.
 #[derive(Debug)]
@@ -86,7 +84,8 @@ impl Pairing {
             return None;
         }
         self.early.push_back(targets);
-        while self.early.len() > MAX_EARLY_TARGETS {
+        // As deep as the frame buffer: either side may be the one running late.
+        while self.early.len() > self.capacity {
             self.early.pop_front();
             self.unpaired_targets += 1;
         }
@@ -108,6 +107,19 @@ mod tests {
             stamp_ns: seq * 100,
             frame_seq: Some(seq),
         }
+    }
+
+    #[test]
+    fn targets_far_ahead_of_their_frames_all_wait() {
+        // The camera's queue delivered late: 40 targets before any of their frames.
+        let mut p = Pairing::new(50);
+        for seq in 0..40 {
+            assert!(p.push_targets(targets(seq)).is_none());
+        }
+        let paired = (0..40)
+            .filter(|&seq| p.push_frame(frame(seq)).is_some())
+            .count();
+        assert_eq!((paired, p.unpaired_targets), (40, 0));
     }
 
     #[test]
