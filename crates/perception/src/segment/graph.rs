@@ -585,14 +585,7 @@ fn support_holes(map: &LabelMap, support_frac: f32, min_enclosure: f32) -> Vec<L
             comp[start] = id;
             stack.push(start);
             while let Some(i) = stack.pop() {
-                let (x, y) = (i % w, i / w);
-                let neighbours = [
-                    (x > 0).then(|| i - 1),
-                    (x + 1 < w).then(|| i + 1),
-                    (y > 0).then(|| i - w),
-                    (y + 1 < h).then(|| i + w),
-                ];
-                for j in neighbours {
+                for j in neighbours4(i, w, h) {
                     match j {
                         Some(j) if map.labels[j] == support => on_support += 1,
                         Some(j) if !inside(j) => open += 1,
@@ -639,15 +632,9 @@ fn support_holes(map: &LabelMap, support_frac: f32, min_enclosure: f32) -> Vec<L
                 if comp[i] == 0 {
                     continue;
                 }
-                let (x, y) = (i % w, i / w);
-                let open_side = x == 0
-                    || y == 0
-                    || x + 1 == w
-                    || y + 1 == h
-                    || !inside(i - 1)
-                    || !inside(i + 1)
-                    || !inside(i - w)
-                    || !inside(i + w);
+                let open_side = neighbours4(i, w, h)
+                    .iter()
+                    .any(|j| j.is_none_or(|j| !inside(j)));
                 if open_side {
                     r[map.labels[i] as usize] = true;
                 }
@@ -712,14 +699,7 @@ fn support_holes(map: &LabelMap, support_frac: f32, min_enclosure: f32) -> Vec<L
             stack.push(start);
             while let Some(i) = stack.pop() {
                 pixels.push(i);
-                let (x, y) = (i % w, i / w);
-                let neighbours = [
-                    (x > 0).then(|| i - 1),
-                    (x + 1 < w).then(|| i + 1),
-                    (y > 0).then(|| i - w),
-                    (y + 1 < h).then(|| i + w),
-                ];
-                for j in neighbours {
+                for j in neighbours4(i, w, h) {
                     match j {
                         Some(j) if map.labels[j] == support => on_support += 1,
                         Some(j) if comp[j] == parent && reaching[map.labels[j] as usize] => {
@@ -775,6 +755,17 @@ const REACH_COLOUR_STEP: f32 = 45.0;
 
 /// Objects are at least this many working pixels across either way.
 const MIN_OBJECT_SIDE: usize = 3;
+
+/// The 4-neighbours of pixel `i` in a `w × h` grid, `None` where one would be off the grid.
+fn neighbours4(i: usize, w: usize, h: usize) -> [Option<usize>; 4] {
+    let (x, y) = (i % w, i / w);
+    [
+        (x > 0).then(|| i - 1),
+        (x + 1 < w).then(|| i + 1),
+        (y > 0).then(|| i - w),
+        (y + 1 < h).then(|| i + w),
+    ]
+}
 
 /// Per row, the span `[x0, x1]` of the convex hull of the pixels labelled `label`.
 fn hull_rows(map: &LabelMap, label: u32) -> Vec<Option<(usize, usize)>> {
@@ -989,20 +980,10 @@ fn merge_soft_boundaries(labels: &mut [u32], count: usize, img: &RgbImage, max_s
     }
     // Mean colour per segment: neighbouring shading bands differ little, an object seen
     // through a blurred edge a lot, however soft that edge is.
-    let mut mean = vec![[0f64; 4]; count];
-    for (i, &l) in labels.iter().enumerate() {
-        let m = &mut mean[l as usize];
-        for c in 0..3 {
-            m[c] += f64::from(px[i * 3 + c]);
-        }
-        m[3] += 1.0;
-    }
+    let mean = mean_colours(labels, count, img);
     let mean_diff = |a: u32, b: u32| -> f32 {
-        let (ma, mb) = (&mean[a as usize], &mean[b as usize]);
-        let d: f64 = (0..3)
-            .map(|c| (ma[c] / ma[3].max(1.0) - mb[c] / mb[3].max(1.0)).powi(2))
-            .sum();
-        d.sqrt() as f32
+        let (ma, mb) = (mean[a as usize], mean[b as usize]);
+        (0..3).map(|c| (ma[c] - mb[c]).powi(2)).sum::<f32>().sqrt()
     };
     let mut sets = DisjointSets::new(count);
     for (&(a, b), &(sum, n)) in &boundary {
