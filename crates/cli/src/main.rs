@@ -5,6 +5,7 @@
 //!   perception stages did in one.
 //! - `gaze2act ground` — ground a gaze point in the robot view (one case or a batch).
 //! - `gaze2act bench replay` — measure the record/replay path without dora.
+//! - `gaze2act segment` — draw the masks the configured segmenter finds in an image.
 //! - `gaze2act render` — draw the visual prompt of a mask (and fixation) onto an image.
 //! - `gaze2act bench render` — time the prompt renderer on a synthetic frame.
 //! - `gaze2act eval cases|score` — make grounding evaluation cases and score `ground`'s answers.
@@ -19,6 +20,7 @@ mod ground_cmd;
 mod recording_cmd;
 mod render_cmd;
 mod report_cmd;
+mod segment_cmd;
 
 use clap::{Parser, Subcommand};
 
@@ -43,6 +45,8 @@ enum Command {
     Bench(bench_cmd::BenchArgs),
     /// Draw the visual prompt (contour, heatmap) of a mask and fixation onto an image file.
     Render(render_cmd::RenderArgs),
+    /// Draw the whole objects (or all candidates) the configured segmenter finds in an image.
+    Segment(segment_cmd::SegmentArgs),
     /// Evaluate cross-view gaze grounding: make cases (sim suites, Middlebury stereo), score answers.
     Eval(eval::EvalArgs),
 }
@@ -59,6 +63,7 @@ fn main() -> std::process::ExitCode {
         Command::Bench(args) => bench_cmd::run(args),
         Command::Ground(args) => ground_cmd::run(args),
         Command::Render(args) => render_cmd::run(args),
+        Command::Segment(args) => segment_cmd::run(args),
         Command::Eval(args) => eval::run(args),
     };
     match result {

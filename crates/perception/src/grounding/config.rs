@@ -175,12 +175,37 @@ pub struct SceneConfig {
     pub min_triangle: f32,
     /// Weight of the gazed object's own appearance in a hypothesis's score. Default 4.
     pub appearance_weight: f32,
+    /// How the other objects vouch for a hypothesis: `transfer` (the default), the affine
+    /// view-to-view map through the hypothesis that the most of them fit; `orientation`, the
+    /// matching of them that flips the fewest triangles.
+    pub context: ContextModel,
+    /// `transfer`: a mapped ego object lands on a robot object within this fraction of the robot
+    /// image diagonal (centroids stand above the table, so they do not map exactly). Default 0.06.
+    pub transfer_tol_frac: f32,
+    /// `transfer`: score for each object landing on a look-alike, on top of its similarity above
+    /// `min_context_similarity`. Default 0.1.
+    pub transfer_inlier_gain: f32,
+    /// `transfer`: robot pixels per ego pixel a map may have. Default [0.3, 15].
+    pub transfer_scale: [f32; 2],
+    /// `transfer`: largest ratio of a map's two stretches (the wearer's grazing view of the
+    /// table foreshortens it). Default 4.
+    pub transfer_max_anisotropy: f32,
     /// Objects at least this elongated (sqrt of the ratio of their second moments) in both views
     /// get `p_t` by the gaze's position along their axis (hammer head, neck, handle) instead of
     /// feature matching. 0 turns it off. Default 2.5.
     pub axis_min_elongation: f32,
     /// Hypothesis margin under which the answer is ambiguous. Default 0.05.
     pub ambiguous_margin: f32,
+}
+
+/// How scene context scores a hypothesis (`scene.context`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ContextModel {
+    /// An affine view-to-view map through the hypothesis, fitted to the other objects.
+    Transfer,
+    /// Triangle orientations kept by a matching of the other objects.
+    Orientation,
 }
 
 impl Default for SceneConfig {
@@ -204,6 +229,11 @@ impl Default for SceneConfig {
             metric_weight: 0.0,
             min_triangle: 1.0,
             appearance_weight: 4.0,
+            context: ContextModel::Transfer,
+            transfer_tol_frac: 0.06,
+            transfer_inlier_gain: 0.1,
+            transfer_scale: [0.3, 15.0],
+            transfer_max_anisotropy: 4.0,
             ambiguous_margin: 0.05,
             axis_min_elongation: 2.5,
         }

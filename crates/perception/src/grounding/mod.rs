@@ -17,8 +17,9 @@ mod config;
 mod fine;
 mod layout;
 mod scene;
+mod transfer;
 
-pub use config::{GroundingConfig, LayoutConfig, SceneConfig};
+pub use config::{ContextModel, GroundingConfig, LayoutConfig, SceneConfig};
 pub use layout::TieBreak;
 
 use gaze2act_messages::{PixelBox, PixelPoint};

@@ -13,6 +13,8 @@ use gaze2act_messages::PixelPoint;
 use image::RgbImage;
 
 use super::coarse::{Reference, grow};
+use super::config::ContextModel;
+use super::transfer::{Affine, MapLimits, Transfer};
 use super::{Grounder, RobotView, same_object};
 use crate::Mask;
 use crate::features::{colour_histogram, cosine, extract_region, histogram_similarity};
@@ -232,6 +234,38 @@ pub(crate) fn match_scene(
             .fold(0.0, f32::max);
         bounds[k] = bounds[k + 1] + gain;
     }
+    let ego_points: Vec<PixelPoint> = objects.iter().map(|o| o.centroid).collect();
+    let robot_points: Vec<PixelPoint> =
+        robot.iter().map(|&r| view.candidates[r].centroid).collect();
+    // The map has to find its own inliers, so every plausible match is offered (not only the
+    // mutual near-best ones the orientation search needs).
+    let pool: Vec<(usize, Vec<usize>)> = (0..objects.len())
+        .filter(|&i| i != gazed && !same_object(&objects[i].mask, &objects[gazed].mask, 0.3))
+        .map(|i| {
+            let mut js: Vec<usize> = (0..robot.len())
+                .filter(|&j| sims[i][j] >= config.min_context_similarity)
+                .collect();
+            js.sort_by(|&a, &b| sims[i][b].total_cmp(&sims[i][a]));
+            js.truncate(config.matches_per_object);
+            (i, js)
+        })
+        .filter(|(_, js)| !js.is_empty())
+        .collect();
+    let transfer = Transfer {
+        sims: &sims,
+        pool: &pool,
+        ego: &ego_points,
+        robot: &robot_points,
+        distinct: &distinct,
+        min_sim: config.min_context_similarity,
+        inlier_gain: config.transfer_inlier_gain,
+        tol_px: config.transfer_tol_frac
+            * ((view.width as f32).powi(2) + (view.height as f32).powi(2)).sqrt(),
+        limits: MapLimits {
+            scale: (config.transfer_scale[0], config.transfer_scale[1]),
+            max_anisotropy: config.transfer_max_anisotropy,
+        },
+    };
     let mut scored: Vec<(usize, f32, usize)> = Vec::new();
     for &t in &hypotheses {
         let robot_tol = config.min_triangle * side(&view.candidates[robot[t]].mask);
@@ -255,10 +289,14 @@ pub(crate) fn match_scene(
             metric_weight: config.metric_weight,
         };
         // With the layout off, appearance alone decides (and look-alikes stay ambiguous).
-        if g.config().layout.enabled {
-            search.run(0, 0.0);
-        } else {
+        if !g.config().layout.enabled {
             search.best = (0.0, 0);
+        } else if config.context == ContextModel::Transfer {
+            let fit = transfer.fit(gazed, t);
+            search.best = (fit.score, fit.pairs.len());
+            search.best_pairs = fit.pairs;
+        } else {
+            search.run(0, 0.0);
         }
         tracing::trace!(
             "hypothesis {:?}: context {:?}",
@@ -358,47 +396,6 @@ struct Search<'a> {
     metric_weight: f32,
 }
 
-/// A least-squares affine map between two views' points.
-struct Affine {
-    /// Rows `[a, b, c]`: `x' = a·u + b·v + c`, then `y'`.
-    rows: [[f32; 3]; 2],
-    /// Centre subtracted before fitting (conditioning).
-    centre: (f32, f32),
-}
-
-impl Affine {
-    fn fit(pairs: &[(PixelPoint, PixelPoint)]) -> Option<Self> {
-        let n = pairs.len() as f32;
-        let centre = (
-            pairs.iter().map(|p| p.0.u).sum::<f32>() / n,
-            pairs.iter().map(|p| p.0.v).sum::<f32>() / n,
-        );
-        let mut ata = nalgebra::Matrix3::<f64>::zeros();
-        let mut atx = nalgebra::Vector3::<f64>::zeros();
-        let mut aty = nalgebra::Vector3::<f64>::zeros();
-        for (e, r) in pairs {
-            let a =
-                nalgebra::Vector3::new(f64::from(e.u - centre.0), f64::from(e.v - centre.1), 1.0);
-            ata += a * a.transpose();
-            atx += a * f64::from(r.u);
-            aty += a * f64::from(r.v);
-        }
-        let inv = ata.try_inverse()?;
-        let (x, y) = (inv * atx, inv * aty);
-        let row = |v: nalgebra::Vector3<f64>| [v[0] as f32, v[1] as f32, v[2] as f32];
-        Some(Self {
-            rows: [row(x), row(y)],
-            centre,
-        })
-    }
-
-    fn apply(&self, p: PixelPoint) -> (f32, f32) {
-        let (u, v) = (p.u - self.centre.0, p.v - self.centre.1);
-        let [a, b] = &self.rows;
-        (a[0] * u + a[1] * v + a[2], b[0] * u + b[1] * v + b[2])
-    }
-}
-
 /// Most leaves one hypothesis's search visits.
 const MAX_VISITS: usize = 20_000;
 
@@ -455,8 +452,8 @@ impl Search<'_> {
         let cost: f32 = pairs
             .iter()
             .map(|(e, r)| {
-                let (x, y) = fit.apply(*e);
-                (((x - r.u).powi(2) + (y - r.v).powi(2)) / tol2).min(1.0)
+                let m = fit.apply(*e);
+                (((m.u - r.u).powi(2) + (m.v - r.v).powi(2)) / tol2).min(1.0)
             })
             .sum();
         self.metric_weight * cost

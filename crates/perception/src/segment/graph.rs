@@ -568,10 +568,22 @@ fn support_holes(map: &LabelMap, support_frac: f32, min_enclosure: f32) -> Vec<L
         // Objects near the surface's far edge hide part of that edge and join what lies beyond;
         // within the surface's convex hull they are holes again.
         let span = hull_rows(map, support);
-        let inside = |i: usize| {
+        let in_hull = |i: usize| {
             let (x, y) = (i % w, i / w);
             span[y].is_some_and(|(a, b)| (a..=b).contains(&x))
         };
+        // A segment the hull only cuts a corner off (the floor beyond the table's edge) stays
+        // outside: the hull closes the surface's outline, it does not make new objects.
+        let mut in_hull_area = vec![0usize; map.count];
+        for i in 0..n {
+            if in_hull(i) {
+                in_hull_area[map.labels[i] as usize] += 1;
+            }
+        }
+        let mostly_in_hull: Vec<bool> = (0..map.count)
+            .map(|l| in_hull_area[l] as f32 >= HULL_MIN_INSIDE * area[l] as f32)
+            .collect();
+        let inside = |i: usize| in_hull(i) && mostly_in_hull[map.labels[i] as usize];
         // Component id per pixel (0 = support, outside the hull or not yet visited); per
         // component, boundary edges on the support and elsewhere (hull, image border).
         let mut comp = vec![0u32; n];
@@ -752,6 +764,9 @@ fn support_holes(map: &LabelMap, support_frac: f32, min_enclosure: f32) -> Vec<L
 /// A segment joins a body reaching in from outside when its mean colour is this close (RGB
 /// distance) to a neighbouring segment of that body.
 const REACH_COLOUR_STEP: f32 = 45.0;
+
+/// A segment belongs inside a surface's convex hull when at least this fraction of it lies there.
+const HULL_MIN_INSIDE: f32 = 0.5;
 
 /// Objects are at least this many working pixels across either way.
 const MIN_OBJECT_SIDE: usize = 3;
