@@ -88,7 +88,7 @@ impl MapLimits {
     fn admits(&self, map: &Affine) -> bool {
         // Both views look down on the surface: the map keeps orientation.
         let det = map.determinant();
-        if !(det > 0.0) {
+        if det.is_nan() || det <= 0.0 {
             return false;
         }
         let (big, small) = map.stretches();
