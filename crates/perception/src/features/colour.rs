@@ -38,12 +38,13 @@ fn histogram(image: &RgbImage, mask: &Mask) -> Option<Vec<f32>> {
     let b = mask.bbox()?;
     let mut hist = vec![0f32; L_BINS * AB_BINS * AB_BINS];
     let mut total = 0f32;
+    let tables = super::lab::LabTables::get();
     for y in b.y0..b.y1 {
         for x in b.x0..b.x1 {
             if !mask.get(x, y) {
                 continue;
             }
-            let [l, a, bb] = super::lab::srgb_to_lab(image.get_pixel(x, y).0);
+            let [l, a, bb] = tables.convert(image.get_pixel(x, y).0);
             // Soft binning along each axis: a pixel near a bin edge counts in both bins, so a
             // small lighting change between the views moves weight smoothly.
             let soft = |v: f32, lo: f32, hi: f32, n: usize| -> [(usize, f32); 2] {

@@ -142,9 +142,10 @@ impl HandcraftedFeatures {
 
     /// sRGB → CIELAB (D65), interleaved L, a, b per pixel.
     fn to_lab(&self, img: &RgbImage) -> Vec<f32> {
+        let tables = super::lab::LabTables::get();
         let mut lab = Vec::with_capacity(img.as_raw().len());
         for px in img.as_raw().chunks_exact(3) {
-            lab.extend_from_slice(&super::lab::srgb_to_lab([px[0], px[1], px[2]]));
+            lab.extend_from_slice(&tables.convert([px[0], px[1], px[2]]));
         }
         lab
     }

@@ -3,34 +3,62 @@
 
 use std::sync::OnceLock;
 
-/// sRGB byte → linear light.
-fn linear() -> &'static [f32; 256] {
-    static TABLE: OnceLock<[f32; 256]> = OnceLock::new();
-    TABLE.get_or_init(|| {
-        let mut t = [0f32; 256];
-        for (i, v) in t.iter_mut().enumerate() {
-            let c = i as f32 / 255.0;
-            *v = if c <= 0.04045 {
-                c / 12.92
-            } else {
-                ((c + 0.055) / 1.055).powf(2.4)
-            };
-        }
-        t
-    })
-}
-
-/// Samples of the Lab companding function `f(t)` on `[0, F_MAX]`, interpolated linearly.
-const F_SAMPLES: usize = 4096;
+/// Samples of the Lab companding function `f(t)` on `[0, F_MAX]`, read at the nearest one:
+/// fine enough that L, a and b stay within about 0.1 of the exact values.
+const F_SAMPLES: usize = 16_384;
 const F_MAX: f32 = 1.1;
 
-fn f_table() -> &'static [f32] {
-    static TABLE: OnceLock<Vec<f32>> = OnceLock::new();
-    TABLE.get_or_init(|| {
-        (0..=F_SAMPLES)
-            .map(|i| f_exact(i as f32 / F_SAMPLES as f32 * F_MAX))
-            .collect()
-    })
+/// The conversion's tables, built once. Hot loops fetch them once ([`LabTables::get`]) and
+/// convert with [`LabTables::convert`].
+pub struct LabTables {
+    /// sRGB byte → linear light.
+    linear: [f32; 256],
+    /// `f(t)` sampled on `[0, F_MAX]`.
+    f: Box<[f32; F_SAMPLES + 1]>,
+}
+
+impl LabTables {
+    pub fn get() -> &'static Self {
+        static TABLES: OnceLock<LabTables> = OnceLock::new();
+        TABLES.get_or_init(|| {
+            let mut linear = [0f32; 256];
+            for (i, v) in linear.iter_mut().enumerate() {
+                let c = i as f32 / 255.0;
+                *v = if c <= 0.04045 {
+                    c / 12.92
+                } else {
+                    ((c + 0.055) / 1.055).powf(2.4)
+                };
+            }
+            let mut f = Box::new([0f32; F_SAMPLES + 1]);
+            for (i, v) in f.iter_mut().enumerate() {
+                *v = f_exact(i as f32 / F_SAMPLES as f32 * F_MAX);
+            }
+            LabTables { linear, f }
+        })
+    }
+
+    #[inline]
+    fn f(&self, t: f32) -> f32 {
+        // `as` saturates: negative and NaN read sample 0.
+        let i = (t * (F_SAMPLES as f32 / F_MAX) + 0.5) as usize;
+        self.f[i.min(F_SAMPLES)]
+    }
+
+    /// One sRGB pixel in CIELAB: L in 0..100, a and b roughly −100..100.
+    #[inline]
+    pub fn convert(&self, [r, g, b]: [u8; 3]) -> [f32; 3] {
+        let (r, g, b) = (
+            self.linear[r as usize],
+            self.linear[g as usize],
+            self.linear[b as usize],
+        );
+        let x = (0.412_456 * r + 0.357_576 * g + 0.180_438 * b) / 0.950_47;
+        let y = 0.212_673 * r + 0.715_152 * g + 0.072_175 * b;
+        let z = (0.019_334 * r + 0.119_192 * g + 0.950_304 * b) / 1.088_83;
+        let (fx, fy, fz) = (self.f(x), self.f(y), self.f(z));
+        [116.0 * fy - 16.0, 500.0 * (fx - fy), 200.0 * (fy - fz)]
+    }
 }
 
 fn f_exact(t: f32) -> f32 {
@@ -41,22 +69,9 @@ fn f_exact(t: f32) -> f32 {
     }
 }
 
-fn f(t: f32) -> f32 {
-    let x = t.clamp(0.0, F_MAX) / F_MAX * F_SAMPLES as f32;
-    let i = (x as usize).min(F_SAMPLES - 1);
-    let table = f_table();
-    table[i] + (x - i as f32) * (table[i + 1] - table[i])
-}
-
 /// One sRGB pixel in CIELAB: L in 0..100, a and b roughly −100..100.
-pub fn srgb_to_lab([r, g, b]: [u8; 3]) -> [f32; 3] {
-    let lin = linear();
-    let (r, g, b) = (lin[r as usize], lin[g as usize], lin[b as usize]);
-    let x = (0.412_456 * r + 0.357_576 * g + 0.180_438 * b) / 0.950_47;
-    let y = 0.212_673 * r + 0.715_152 * g + 0.072_175 * b;
-    let z = (0.019_334 * r + 0.119_192 * g + 0.950_304 * b) / 1.088_83;
-    let (fx, fy, fz) = (f(x), f(y), f(z));
-    [116.0 * fy - 16.0, 500.0 * (fx - fy), 200.0 * (fy - fz)]
+pub fn srgb_to_lab(rgb: [u8; 3]) -> [f32; 3] {
+    LabTables::get().convert(rgb)
 }
 
 #[cfg(test)]
@@ -74,7 +89,7 @@ mod tests {
         // The table agrees with the exact function everywhere it is used.
         for i in 0..1000 {
             let t = i as f32 / 1000.0;
-            assert!((f(t) - f_exact(t)).abs() < 1e-4, "f({t})");
+            assert!((LabTables::get().f(t) - f_exact(t)).abs() < 1e-3, "f({t})");
         }
     }
 }

@@ -80,12 +80,12 @@ pub(crate) fn choose(
     // are its parts. Match the whole object, and fall back to the parts only when it matches
     // nothing: a part alone (a white rim) looks like many things (a white bowl).
     let score_with = |r: &Reference| -> Vec<f32> {
-        view.candidates
+        allowed
             .iter()
-            .zip(allowed)
-            .map(|(c, &ok)| {
+            .enumerate()
+            .map(|(i, &ok)| {
                 if ok {
-                    cosine(&r.feature, &c.feature)
+                    cosine(&r.feature, view.feature(i))
                 } else {
                     f32::NEG_INFINITY
                 }
@@ -97,8 +97,14 @@ pub(crate) fn choose(
     // Whole objects compete with whole objects: a cup's rim alone must not beat the cup.
     let whole: Vec<f32> = scores
         .iter()
-        .zip(&view.candidates)
-        .map(|(&s, c)| if c.maximal { s } else { f32::NEG_INFINITY })
+        .enumerate()
+        .map(|(i, &s)| {
+            if view.maximal(i) {
+                s
+            } else {
+                f32::NEG_INFINITY
+            }
+        })
         .collect();
     if whole.iter().any(|&s| s >= config.min_score) {
         scores = whole;

@@ -52,6 +52,9 @@ pub struct GroundingConfig {
     pub layout: LayoutConfig,
     /// Scene matching of whole objects (tried first; point-prompt matching is the fallback).
     pub scene: SceneConfig,
+    /// Threads one grounding may use: with 2 or more, the robot view and the ego objects are
+    /// computed at once. 1 keeps grounding on the caller's thread. Default 2.
+    pub threads: usize,
 }
 
 impl Default for GroundingConfig {
@@ -73,6 +76,7 @@ impl Default for GroundingConfig {
             same_object_iou: 0.3,
             layout: LayoutConfig::default(),
             scene: SceneConfig::default(),
+            threads: 2,
         }
     }
 }
@@ -134,7 +138,8 @@ pub struct SceneConfig {
     /// centred on the gaze. Default 0.5.
     pub ego_window_frac: f32,
     /// Each ego object's neighbourhood is zoomed so the object spans about this many feature
-    /// cells. Default 10.
+    /// cells. Default 6 (its mean feature is what counts; 10 matched no better and cost twice
+    /// the time).
     pub ego_cells_across: f32,
     /// Most ego objects described: the one at the gaze and those nearest it. Default 10.
     pub max_ego_objects: usize,
@@ -213,7 +218,7 @@ impl Default for SceneConfig {
         Self {
             enabled: true,
             ego_window_frac: 0.5,
-            ego_cells_across: 10.0,
+            ego_cells_across: 6.0,
             max_ego_objects: 10,
             gaze_slack_px: 4.0,
             colour_weight: 0.5,

@@ -127,7 +127,7 @@ pub(crate) fn patch_match(
 pub(crate) fn global_patch(
     ego: &RgbImage,
     gaze: PixelPoint,
-    view: &RobotView,
+    robot_gray: &GrayImage,
     min_zncc: f32,
     distinct: f32,
 ) -> Option<(PixelPoint, f32)> {
@@ -135,10 +135,10 @@ pub(crate) fn global_patch(
     let full = gaze2act_messages::PixelBox {
         x0: 0,
         y0: 0,
-        x1: view.width,
-        y1: view.height,
+        x1: robot_gray.width(),
+        y1: robot_gray.height(),
     };
-    let peaks = zncc_peaks(&template, &view.gray, full)?;
+    let peaks = zncc_peaks(&template, robot_gray, full)?;
     let ((x, y), z) = peaks.first;
     (z >= min_zncc && z - peaks.second >= distinct)
         .then(|| (PixelPoint::new(x as f32 + 0.5, y as f32 + 0.5), z))
@@ -253,6 +253,24 @@ fn best_of(
     best
 }
 
+/// `a · b`, in eight independent lanes so that it vectorises.
+fn dot_product(a: &[f32], b: &[f32]) -> f32 {
+    let mut lanes = [0f32; 8];
+    let (ca, cb) = (a.chunks_exact(8), b.chunks_exact(8));
+    let tail: f32 = ca
+        .remainder()
+        .iter()
+        .zip(cb.remainder())
+        .map(|(x, y)| x * y)
+        .sum();
+    for (x, y) in ca.zip(cb) {
+        for k in 0..8 {
+            lanes[k] += x[k] * y[k];
+        }
+    }
+    lanes.iter().sum::<f32>() + tail
+}
+
 /// Calls `visit` with the ZNCC of `template` centred at every `step`-th pixel of `region`
 /// (inside `mask` when given) where it fits in the image and the patch is not flat.
 fn zncc_scan(
@@ -274,28 +292,57 @@ fn zncc_scan(
     let side = template.width() as i64;
     let half = side / 2;
     let (w, h) = (image.width() as i64, image.height() as i64);
-    let px = image.as_raw();
-    for cy in (region.y0 as i64..region.y1 as i64).step_by(step) {
-        for cx in (region.x0 as i64..region.x1 as i64).step_by(step) {
-            let (x0, y0) = (cx - half, cy - half);
-            if x0 < 0 || y0 < 0 || x0 + side > w || y0 + side > h {
-                continue;
-            }
+    // Window positions whose template fits in the image.
+    let (cx0, cy0) = ((region.x0 as i64).max(half), (region.y0 as i64).max(half));
+    let (cx1, cy1) = (
+        (region.x1 as i64).min(w - side + half + 1),
+        (region.y1 as i64).min(h - side + half + 1),
+    );
+    if cx0 >= cx1 || cy0 >= cy1 {
+        return;
+    }
+    // The pixels the windows cover, as f32 (the dot product then vectorises), with integral
+    // images of p and p² so each window's mean and variance cost four lookups.
+    let (ox, oy) = (cx0 - half, cy0 - half);
+    let (pw, ph) = (
+        (cx1 - 1 - half + side - ox) as usize,
+        (cy1 - 1 - half + side - oy) as usize,
+    );
+    let raw = image.as_raw();
+    let mut px = vec![0f32; pw * ph];
+    let mut integral = vec![(0f64, 0f64); (pw + 1) * (ph + 1)];
+    for y in 0..ph {
+        let src = &raw[((oy as usize + y) * w as usize + ox as usize)..][..pw];
+        let (mut run, mut run2) = (0f64, 0f64);
+        for x in 0..pw {
+            let p = f32::from(src[x]);
+            px[y * pw + x] = p;
+            run += f64::from(p);
+            run2 += f64::from(p) * f64::from(p);
+            let above = integral[y * (pw + 1) + x + 1];
+            integral[(y + 1) * (pw + 1) + x + 1] = (above.0 + run, above.1 + run2);
+        }
+    }
+    let s = side as usize;
+    let box_sum = |x: usize, y: usize| {
+        let at = |xx: usize, yy: usize| integral[yy * (pw + 1) + xx];
+        let (a, b, c, d) = (at(x, y), at(x + s, y), at(x, y + s), at(x + s, y + s));
+        (d.0 - b.0 - c.0 + a.0, d.1 - b.1 - c.1 + a.1)
+    };
+    for cy in (cy0..cy1).step_by(step) {
+        for cx in (cx0..cx1).step_by(step) {
             if mask.is_some_and(|m| !m.get(cx as u32, cy as u32)) {
                 continue;
             }
-            let (mut sum, mut sum2, mut dot) = (0f32, 0f32, 0f32);
-            for ty in 0..side {
-                let row = ((y0 + ty) * w + x0) as usize;
-                let trow = &t_dev[(ty * side) as usize..((ty + 1) * side) as usize];
-                for (tx, &td) in trow.iter().enumerate() {
-                    let p = f32::from(px[row + tx]);
-                    sum += p;
-                    sum2 += p * p;
-                    dot += p * td;
-                }
+            let (x0, y0) = ((cx - half - ox) as usize, (cy - half - oy) as usize);
+            let mut dot = 0f32;
+            for ty in 0..s {
+                let row = &px[(y0 + ty) * pw + x0..][..s];
+                let trow = &t_dev[ty * s..(ty + 1) * s];
+                dot += dot_product(row, trow);
             }
-            let var = sum2 - sum * sum / n;
+            let (sum, sum2) = box_sum(x0, y0);
+            let var = (sum2 - sum * sum / f64::from(n)) as f32;
             if var > 1e-3 {
                 visit((cx, cy), dot / (var.sqrt() * t_norm));
             }

@@ -168,7 +168,7 @@ pub(crate) fn break_tie(
                     let c = &view.candidates[r];
                     let ratio = c.area as f32 / ego_area / expected;
                     if (1.0 / config.max_scale_change..=config.max_scale_change).contains(&ratio) {
-                        cosine(f, &c.feature)
+                        cosine(f, view.feature(r))
                     } else {
                         f32::NEG_INFINITY
                     }

@@ -40,12 +40,11 @@ pub struct Grounder {
 #[derive(Debug, Clone)]
 pub struct Candidate {
     pub mask: Mask,
-    /// Masked mean feature.
-    pub feature: Vec<f32>,
+    /// Masked mean feature ([`RobotView::feature`]): computed up front for whole objects, on
+    /// first use for the rest (only the point-prompt fallback compares them).
+    feature: std::sync::OnceLock<Vec<f32>>,
     pub centroid: PixelPoint,
     pub area: usize,
-    /// Not inside a larger candidate: a whole object rather than one of its parts.
-    pub maximal: bool,
     /// A whole object standing on a surface ([`crate::segment::Segmenter::objects`]).
     pub object: bool,
     /// Colour histogram (objects only: scene matching compares them).
@@ -61,6 +60,71 @@ pub struct RobotView {
     pub gray: image::GrayImage,
     pub features: FeatureMap,
     pub candidates: Vec<Candidate>,
+    /// Cells a mask must cover this much to count in its mean feature.
+    min_cell_coverage: f32,
+    /// Per candidate: not inside a larger one ([`RobotView::maximal`]), on first use.
+    maximal: std::sync::OnceLock<Vec<bool>>,
+    /// Every candidate granularity is here, not only the whole objects.
+    complete: bool,
+}
+
+/// Which robot candidates a view describes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Candidates {
+    All,
+    Objects,
+}
+
+/// A gaze point must lie on the ego image.
+fn check_gaze(ego: &RgbImage, gaze: PixelPoint) -> Result<(), PerceptionError> {
+    if gaze.pixel_in(ego.width(), ego.height()).is_none() {
+        return Err(PerceptionError::GazeOutside {
+            u: gaze.u,
+            v: gaze.v,
+            width: ego.width(),
+            height: ego.height(),
+        });
+    }
+    Ok(())
+}
+
+impl RobotView {
+    /// Candidate `i`'s masked mean feature (empty when it covers no cell well enough: it then
+    /// matches nothing).
+    pub fn feature(&self, i: usize) -> &[f32] {
+        let c = &self.candidates[i];
+        c.feature.get_or_init(|| {
+            self.features
+                .masked_mean(&c.mask, self.min_cell_coverage)
+                .unwrap_or_default()
+        })
+    }
+
+    /// Whether candidate `i` is a whole object rather than one of a larger candidate's parts
+    /// (not 90% inside one that is 1.2× its size).
+    pub fn maximal(&self, i: usize) -> bool {
+        self.maximal.get_or_init(|| {
+            let c = &self.candidates;
+            let boxes: Vec<Option<PixelBox>> = c.iter().map(|c| c.mask.bbox()).collect();
+            (0..c.len())
+                .map(|i| {
+                    let Some(bi) = boxes[i] else { return true };
+                    !c.iter().enumerate().any(|(j, d)| {
+                        // Cheap box test first: most of `i` must lie in `j`'s box.
+                        let Some(bj) = boxes[j] else { return false };
+                        let (w, h) = (
+                            bi.x1.min(bj.x1).saturating_sub(bi.x0.max(bj.x0)),
+                            bi.y1.min(bj.y1).saturating_sub(bi.y0.max(bj.y0)),
+                        );
+                        j != i
+                            && d.area as f32 > 1.2 * c[i].area as f32
+                            && (w * h) as f32 >= 0.9 * c[i].area as f32
+                            && c[i].mask.intersection(&d.mask) as f32 > 0.9 * c[i].area as f32
+                    })
+                })
+                .collect()
+        })[i]
+    }
 }
 
 /// The grounded target in the robot view.
@@ -125,6 +189,16 @@ impl Grounder {
 
     /// Features and candidates of a robot frame (reusable for several gaze points).
     pub fn prepare_robot(&self, robot: &RgbImage) -> Result<RobotView, PerceptionError> {
+        self.describe_robot(robot, Candidates::All)
+    }
+
+    /// [`Self::prepare_robot`], with every candidate granularity or only the whole objects
+    /// (what scene matching needs; the point-prompt fallback needs them all).
+    fn describe_robot(
+        &self,
+        robot: &RgbImage,
+        which: Candidates,
+    ) -> Result<RobotView, PerceptionError> {
         non_empty("robot", robot)?;
         let started = std::time::Instant::now();
         let features =
@@ -136,57 +210,47 @@ impl Grounder {
                     reason: "returned no feature map".into(),
                 })?;
         let t_features = started.elapsed();
-        let masks = self.segmenter.automatic(robot)?;
+        let masks = match which {
+            Candidates::All => self.segmenter.automatic(robot)?,
+            Candidates::Objects => crate::segment::AutomaticMasks {
+                candidates: Vec::new(),
+                objects: self.segmenter.objects(robot)?,
+            },
+        };
         let t_segment = started.elapsed();
         let objects = masks.objects.len();
-        let candidates = masks
+        // Whole objects are what scene matching compares, so they are described now (and
+        // dropped when no cell describes them); the other candidates on first use.
+        let candidates: Vec<Candidate> = masks
             .objects
             .into_iter()
-            .chain(masks.candidates)
-            .enumerate()
-            .filter_map(|(i, mask)| {
-                let feature = features.masked_mean(&mask, self.config.min_cell_coverage)?;
+            .map(|m| (m, true))
+            .chain(masks.candidates.into_iter().map(|m| (m, false)))
+            .filter_map(|(mask, object)| {
                 let centroid = mask.centroid()?;
-                let area = mask.area();
-                let object = i < objects;
+                let feature = std::sync::OnceLock::new();
+                let mut colour = None;
+                if object {
+                    feature
+                        .set(features.masked_mean(&mask, self.config.min_cell_coverage)?)
+                        .expect("a new cell is empty");
+                    colour = crate::features::colour_histogram(
+                        robot,
+                        &mask,
+                        self.config.scene.colour_side_px,
+                    );
+                }
                 Some(Candidate {
-                    colour: if object {
-                        crate::features::colour_histogram(
-                            robot,
-                            &mask,
-                            self.config.scene.colour_side_px,
-                        )
-                    } else {
-                        None
-                    },
+                    area: mask.area(),
                     mask,
                     feature,
                     centroid,
-                    area,
-                    maximal: true,
                     object,
+                    colour,
                 })
             })
-            .collect::<Vec<_>>();
-        let mut candidates = candidates;
-        let boxes: Vec<Option<PixelBox>> = candidates.iter().map(|c| c.mask.bbox()).collect();
-        for i in 0..candidates.len() {
-            let Some(bi) = boxes[i] else { continue };
-            let inside_larger = candidates.iter().enumerate().any(|(j, d)| {
-                // Cheap box test first: most of `i` must lie in `j`'s box.
-                let Some(bj) = boxes[j] else { return false };
-                let (w, h) = (
-                    bi.x1.min(bj.x1).saturating_sub(bi.x0.max(bj.x0)),
-                    bi.y1.min(bj.y1).saturating_sub(bi.y0.max(bj.y0)),
-                );
-                j != i
-                    && d.area as f32 > 1.2 * candidates[i].area as f32
-                    && (w * h) as f32 >= 0.9 * candidates[i].area as f32
-                    && candidates[i].mask.intersection(&d.mask) as f32
-                        > 0.9 * candidates[i].area as f32
-            });
-            candidates[i].maximal = !inside_larger;
-        }
+            .collect();
+        debug_assert!(candidates.iter().take_while(|c| c.object).count() <= objects);
         tracing::debug!(
             "robot view: features {:.1?}, segmentation {:.1?}, {} candidates described {:.1?}",
             t_features,
@@ -200,18 +264,88 @@ impl Grounder {
             gray: image::imageops::grayscale(robot),
             features,
             candidates,
+            min_cell_coverage: self.config.min_cell_coverage,
+            maximal: std::sync::OnceLock::new(),
+            complete: which == Candidates::All,
         })
     }
 
     /// Grounds `gaze` (ego pixels) in the robot image.
+    ///
+    /// Scene matching needs only the robot view's whole objects, and until the two views are
+    /// matched they are independent: with `threads` ≥ 2 the robot view and the ego objects
+    /// are computed at once. Every candidate is described only when matching falls back to
+    /// the point prompt.
     pub fn ground(
         &self,
         ego: &RgbImage,
         gaze: PixelPoint,
         robot: &RgbImage,
     ) -> Result<Grounding, PerceptionError> {
-        let view = self.prepare_robot(robot)?;
-        self.ground_in(ego, gaze, robot, &view)
+        if !self.config.scene.enabled {
+            let view = self.prepare_robot(robot)?;
+            return self.ground_in(ego, gaze, robot, &view);
+        }
+        non_empty("ego", ego)?;
+        check_gaze(ego, gaze)?;
+        let (view, objects, pinned) = if self.config.threads >= 2 {
+            // The ego side is the lighter one: it also scans the robot image for the gaze
+            // patch, which scene matching may want.
+            let gray = image::imageops::grayscale(robot);
+            std::thread::scope(|s| {
+                let view = s.spawn(|| self.describe_robot(robot, Candidates::Objects));
+                let objects = scene::ego_objects(self, ego, gaze);
+                let pinned = self.pin(ego, gaze, &gray)();
+                let view = view.join().expect("describing the robot view panicked");
+                (view, objects, Some(pinned))
+            })
+        } else {
+            (
+                self.describe_robot(robot, Candidates::Objects),
+                scene::ego_objects(self, ego, gaze),
+                None,
+            )
+        };
+        let view = view?;
+        let lazy = self.pin(ego, gaze, &view.gray);
+        let pin = || pinned.unwrap_or_else(&lazy);
+        match objects
+            .and_then(|o| scene::match_scene(self, o, gaze, &view, &|| pin().map(|(p, _)| p)))
+        {
+            Ok(m) => return self.finish_scene(ego, gaze, robot, &view, m),
+            Err(why) => tracing::debug!("scene matching not used: {why}"),
+        }
+        let full = self.prepare_robot(robot)?;
+        self.ground_points(ego, gaze, &full, &pin)
+    }
+
+    /// The gaze patch found in the robot view, computed on first call: a strong, unique match
+    /// pins the candidates to those holding it. It costs a scan of the whole robot image.
+    fn pin<'a>(
+        &'a self,
+        ego: &'a RgbImage,
+        gaze: PixelPoint,
+        robot_gray: &'a image::GrayImage,
+    ) -> impl Fn() -> Option<(PixelPoint, f32)> + 'a {
+        let cell = std::cell::OnceCell::new();
+        move || {
+            *cell.get_or_init(|| {
+                let t = std::time::Instant::now();
+                let pinned = if self.config.refine_pixels {
+                    fine::global_patch(
+                        ego,
+                        gaze,
+                        robot_gray,
+                        self.config.pin_min_zncc,
+                        self.config.pin_distinct,
+                    )
+                } else {
+                    None
+                };
+                tracing::debug!("gaze patch pin {pinned:?} ({:.1?})", t.elapsed());
+                pinned
+            })
+        }
     }
 
     /// Grounds `gaze` in a robot frame already prepared with [`Self::prepare_robot`].
@@ -235,14 +369,31 @@ impl Grounder {
                 ),
             });
         }
-        if gaze.pixel_in(ego.width(), ego.height()).is_none() {
-            return Err(PerceptionError::GazeOutside {
-                u: gaze.u,
-                v: gaze.v,
-                width: ego.width(),
-                height: ego.height(),
-            });
+        check_gaze(ego, gaze)?;
+        let pin = self.pin(ego, gaze, &view.gray);
+        if self.config.scene.enabled {
+            let scene = scene::ego_objects(self, ego, gaze)
+                .and_then(|o| scene::match_scene(self, o, gaze, view, &|| pin().map(|(p, _)| p)));
+            match scene {
+                Ok(m) => return self.finish_scene(ego, gaze, robot, view, m),
+                Err(why) => tracing::debug!("scene matching not used: {why}"),
+            }
         }
+        if !view.complete {
+            let full = self.prepare_robot(robot)?;
+            return self.ground_points(ego, gaze, &full, &pin);
+        }
+        self.ground_points(ego, gaze, view, &pin)
+    }
+
+    /// Point-prompt matching: the ego masks at the gaze against every robot candidate.
+    fn ground_points(
+        &self,
+        ego: &RgbImage,
+        gaze: PixelPoint,
+        view: &RobotView,
+        pin: &dyn Fn() -> Option<(PixelPoint, f32)>,
+    ) -> Result<Grounding, PerceptionError> {
         if view.candidates.is_empty() {
             return Err(PerceptionError::Invalid {
                 what: "robot image",
@@ -250,33 +401,6 @@ impl Grounder {
             });
         }
         let started = std::time::Instant::now();
-        // A strong, unique patch match pins the candidates to those holding it. It costs a scan
-        // of the whole robot image, so it is computed only when asked for.
-        let pin_cell = std::cell::OnceCell::new();
-        let pin = || {
-            *pin_cell.get_or_init(|| {
-                let t = std::time::Instant::now();
-                let pinned = if self.config.refine_pixels {
-                    fine::global_patch(
-                        ego,
-                        gaze,
-                        view,
-                        self.config.pin_min_zncc,
-                        self.config.pin_distinct,
-                    )
-                } else {
-                    None
-                };
-                tracing::debug!("gaze patch pin {pinned:?} ({:.1?})", t.elapsed());
-                pinned
-            })
-        };
-        if self.config.scene.enabled {
-            match scene::match_scene(self, ego, gaze, view, &|| pin().map(|(p, _)| p)) {
-                Ok(m) => return self.finish_scene(ego, gaze, robot, view, m),
-                Err(why) => tracing::debug!("scene matching not used: {why}"),
-            }
-        }
         let allowed: Vec<bool> = view
             .candidates
             .iter()

@@ -20,7 +20,7 @@ use crate::Mask;
 use crate::features::{colour_histogram, cosine, extract_region, histogram_similarity};
 
 /// An object segmented in the ego view.
-struct EgoObject {
+pub(crate) struct EgoObject {
     /// Sized like the ego image.
     mask: Mask,
     centroid: PixelPoint,
@@ -64,7 +64,7 @@ fn orientation(a: PixelPoint, b: PixelPoint, c: PixelPoint) -> f32 {
 
 pub(crate) fn match_scene(
     g: &Grounder,
-    ego: &RgbImage,
+    objects: Vec<EgoObject>,
     gaze: PixelPoint,
     view: &RobotView,
     pin: &dyn Fn() -> Option<PixelPoint>,
@@ -77,8 +77,6 @@ pub(crate) fn match_scene(
         return Err("no whole objects in the robot view".into());
     }
     let started = std::time::Instant::now();
-    let objects = ego_objects(g, ego, gaze)?;
-    let t_objects = started.elapsed();
     let gazed = objects
         .iter()
         .position(|o| o.mask.contains_point(gaze))
@@ -137,7 +135,7 @@ pub(crate) fn match_scene(
                 .map(|&r| {
                     let c = &view.candidates[r];
                     c.colour.as_ref().map_or(f32::NEG_INFINITY, |colour| {
-                        similarity(config.colour_weight, e, &c.feature, colour)
+                        similarity(config.colour_weight, e, view.feature(r), colour)
                     })
                 })
                 .collect()
@@ -328,8 +326,8 @@ pub(crate) fn match_scene(
         .find(|s| distinct(s.0, chosen))
         .map_or(1.0, |s| best_score - s.1);
     tracing::debug!(
-        "scene: ego objects {t_objects:.1?}, matching {:.1?}; {} ego objects ({} in context), {} robot objects, hypotheses {:?}",
-        started.elapsed() - t_objects,
+        "scene: matching {:.1?}; {} ego objects ({} in context), {} robot objects, hypotheses {:?}",
+        started.elapsed(),
         objects.len(),
         others.len(),
         robot.len(),
@@ -350,8 +348,8 @@ pub(crate) fn match_scene(
     let region = grow(
         e.mask.bbox().expect("objects are non-empty"),
         0.5,
-        ego.width(),
-        ego.height(),
+        e.mask.width(),
+        e.mask.height(),
     );
     Ok(SceneMatch {
         chosen: robot[chosen],
@@ -479,7 +477,22 @@ impl Search<'_> {
 }
 
 /// Whole objects in an ego window around the gaze, with their descriptors.
-fn ego_objects(g: &Grounder, ego: &RgbImage, gaze: PixelPoint) -> Result<Vec<EgoObject>, NoScene> {
+pub(crate) fn ego_objects(
+    g: &Grounder,
+    ego: &RgbImage,
+    gaze: PixelPoint,
+) -> Result<Vec<EgoObject>, NoScene> {
+    let started = std::time::Instant::now();
+    let objects = describe_ego_objects(g, ego, gaze);
+    tracing::debug!("scene: ego objects {:.1?}", started.elapsed());
+    objects
+}
+
+fn describe_ego_objects(
+    g: &Grounder,
+    ego: &RgbImage,
+    gaze: PixelPoint,
+) -> Result<Vec<EgoObject>, NoScene> {
     let config = &g.config().scene;
     let (w, h) = ego.dimensions();
     let side = ((w.max(h) as f32 * config.ego_window_frac) as u32).max(64);
@@ -487,6 +500,7 @@ fn ego_objects(g: &Grounder, ego: &RgbImage, gaze: PixelPoint) -> Result<Vec<Ego
     let x0 = (gaze.u.max(0.0) as u32).saturating_sub(cw / 2).min(w - cw);
     let y0 = (gaze.v.max(0.0) as u32).saturating_sub(ch / 2).min(h - ch);
     let crop = image::imageops::crop_imm(ego, x0, y0, cw, ch).to_image();
+    let started = std::time::Instant::now();
     let masks = g
         .segmenter()
         .objects(&crop)
@@ -520,6 +534,7 @@ fn ego_objects(g: &Grounder, ego: &RgbImage, gaze: PixelPoint) -> Result<Vec<Ego
     masks.truncate(config.max_ego_objects);
     // Each object's features on its own neighbourhood, zoomed so it spans
     // `ego_cells_across` cells: far objects are small in a wide first-person view.
+    let t_segment = started.elapsed();
     let patch = g.features().patch_px() as f32;
     let mut objects = Vec::with_capacity(masks.len());
     for mask in masks {
@@ -543,5 +558,9 @@ fn ego_objects(g: &Grounder, ego: &RgbImage, gaze: PixelPoint) -> Result<Vec<Ego
             colour,
         });
     }
+    tracing::trace!(
+        "ego objects: segmentation {t_segment:.1?}, described {:.1?}",
+        started.elapsed() - t_segment
+    );
     Ok(objects)
 }

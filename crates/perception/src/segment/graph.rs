@@ -22,7 +22,8 @@ pub struct GraphSegmenterConfig {
     /// Gaussian smoothing before building the graph, working pixels. Default 0.8.
     pub sigma: f32,
     /// Felzenszwalb thresholds `k` (larger → bigger segments), one granularity each, in RGB units
-    /// at the working resolution. Default `[100, 300, 1000]`.
+    /// at the working resolution. Default `[100, 300]` (a third at 1000 found no more objects on the
+    /// grounding suites and cost a third of the segmentation time).
     pub thresholds: Vec<f32>,
     /// Segments smaller than this (working pixels) are merged into a neighbour. Default 20.
     pub min_segment_px: u32,
@@ -57,7 +58,7 @@ impl Default for GraphSegmenterConfig {
         Self {
             max_side: 320,
             sigma: 0.8,
-            thresholds: vec![100.0, 300.0, 1000.0],
+            thresholds: vec![100.0, 300.0],
             min_segment_px: 20,
             min_area_frac: 0.002,
             max_area_frac: 0.25,
@@ -154,6 +155,7 @@ impl GraphSegmenter {
         } else {
             work
         };
+        let started = std::time::Instant::now();
         let edges = SortedEdges::new(&work);
         let mut maps: Vec<LabelMap> = self
             .config
@@ -189,6 +191,7 @@ impl GraphSegmenter {
         {
             maps.push(blobs);
         }
+        tracing::trace!("label maps of {w}x{h}: {:.1?}", started.elapsed());
         Ok(maps)
     }
 
@@ -304,15 +307,27 @@ impl Segmenter for GraphSegmenter {
     }
 
     fn automatic(&self, image: &RgbImage) -> Result<super::AutomaticMasks, PerceptionError> {
+        let started = std::time::Instant::now();
         let maps = self.label_maps(image, (0, 0), image.dimensions())?;
+        let t_maps = started.elapsed();
+        let candidates = self.filtered(
+            &maps,
+            self.config.min_area_frac,
+            self.config.max_area_frac,
+            |_, _| true,
+        );
+        let t_candidates = started.elapsed();
+        let objects = self.holes(&maps);
+        tracing::trace!(
+            "automatic: label maps {t_maps:.1?}, {} candidates {:.1?}, {} objects {:.1?}",
+            candidates.len(),
+            t_candidates - t_maps,
+            objects.len(),
+            started.elapsed() - t_candidates
+        );
         Ok(super::AutomaticMasks {
-            candidates: self.filtered(
-                &maps,
-                self.config.min_area_frac,
-                self.config.max_area_frac,
-                |_, _| true,
-            ),
-            objects: self.holes(&maps),
+            candidates,
+            objects,
         })
     }
 
@@ -451,7 +466,8 @@ fn touches_crop_border(
         || (b.y1 >= y0 + ch && y0 + ch < h)
 }
 
-/// The 8-connected pixel graph with edges in ascending order of colour distance.
+/// The 4-connected pixel graph with edges in ascending order of colour distance (8-connected
+/// found no better objects on the grounding suites and costs twice the edges).
 struct SortedEdges {
     /// (pixel a, pixel b) in ascending weight order.
     pairs: Vec<(u32, u32)>,
@@ -472,7 +488,7 @@ impl SortedEdges {
                 .sum();
             (d as f32).sqrt()
         };
-        let mut raw: Vec<(u32, u32, u16)> = Vec::with_capacity(w * h * 4);
+        let mut raw: Vec<(u32, u32, u16)> = Vec::with_capacity(w * h * 2);
         for y in 0..h {
             for x in 0..w {
                 let a = y * w + x;
@@ -483,12 +499,6 @@ impl SortedEdges {
                 }
                 if y + 1 < h {
                     push(a + w);
-                    if x + 1 < w {
-                        push(a + w + 1);
-                    }
-                    if x > 0 {
-                        push(a + w - 1);
-                    }
                 }
             }
         }
