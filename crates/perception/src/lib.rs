@@ -18,6 +18,7 @@ pub mod fixation;
 pub mod grounding;
 mod mask;
 mod prompt;
+mod resample;
 pub mod segment;
 mod tracker;
 

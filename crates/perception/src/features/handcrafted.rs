@@ -92,7 +92,7 @@ impl HandcraftedFeatures {
                 ((w0 as f32 * s).round() as u32).max(1),
                 ((h0 as f32 * s).round() as u32).max(1),
             );
-            resized = image::imageops::resize(image, w, h, image::imageops::FilterType::Triangle);
+            resized = crate::resample::resize_rgb(image, w, h);
             &resized
         } else {
             image

@@ -38,7 +38,7 @@ pub fn extract_region(
     let zoomed = if (zw, zh) == (rw, rh) {
         crop
     } else {
-        image::imageops::resize(&crop, zw, zh, image::imageops::FilterType::Triangle)
+        crate::resample::resize_rgb(&crop, zw, zh)
     };
     let mut map = extractor
         .extract(&[&zoomed])?

@@ -148,7 +148,7 @@ impl GraphSegmenter {
         let work = if (w, h) == (rw, rh) {
             crop
         } else {
-            image::imageops::resize(&crop, w, h, image::imageops::FilterType::Triangle)
+            crate::resample::resize_rgb(&crop, w, h)
         };
         let work = if self.config.sigma > 0.0 {
             imageproc::filter::gaussian_blur_f32(&work, self.config.sigma)
