@@ -39,14 +39,29 @@ impl Mask {
     }
 
     fn with_bits(width: u32, height: u32, bits: Vec<u8>) -> Self {
+        Self::with_bits_within(width, height, bits, [0, 0, width, height])
+    }
+
+    /// A mask from its bitmap when every inside pixel is known to lie within `bounds`
+    /// (x0, y0, x1, y1, exclusive): only that box is counted.
+    fn with_bits_within(width: u32, height: u32, bits: Vec<u8>, bounds: [u32; 4]) -> Self {
+        let bounds = [
+            bounds[0].min(width),
+            bounds[1].min(height),
+            bounds[2].min(width),
+            bounds[3].min(height),
+        ];
         let mut m = Self {
             width,
             height,
             bits,
-            bounds: [0, 0, width, height],
+            bounds,
             area: 0,
         };
-        m.area = m.bits.iter().filter(|&&b| b != 0).count();
+        let (_, y0, _, y1) = m.span();
+        m.area = (y0..y1)
+            .map(|y| m.row(y).iter().filter(|&&b| b != 0).count())
+            .sum();
         m.bounds = m.bbox().map_or([0; 4], |b| [b.x0, b.y0, b.x1, b.y1]);
         m
     }
@@ -327,7 +342,18 @@ impl Mask {
                 }
             }
         }
-        Self::with_bits(width, height, bits)
+        let shift = |v: usize, o: u32| (v as u32).saturating_add(o);
+        Self::with_bits_within(
+            width,
+            height,
+            bits,
+            [
+                shift(bx0, x0),
+                shift(by0, y0),
+                shift(bx1, x0),
+                shift(by1, y0),
+            ],
+        )
     }
 
     /// Nearest-neighbour resampling to another size (e.g. labels computed at a lower resolution).
