@@ -14,6 +14,7 @@ use crate::ground_cmd::read_rgb;
 #[command(after_help = "Examples:
   gaze2act segment --image robot.png --out objects.png --out-json objects.json
   gaze2act segment --image robot.png --candidates --config configs/perception.yml --out all.png
+  gaze2act segment --image robot.png --out objects.png --out-masks masks/
 
 OUT.json: [{\"index\":i,\"area\":px,\"bbox\":[x0,y0,x1,y1],\"centroid\":[u,v]}, …] (bbox max exclusive),
 in the order the overlay numbers them by colour.")]
@@ -33,6 +34,9 @@ pub struct SegmentArgs {
     /// Where to write the masks' areas, boxes and centroids.
     #[arg(long)]
     out_json: Option<PathBuf>,
+    /// Folder to write every mask to, as `mask-<index>.png` (8-bit, 255 inside).
+    #[arg(long)]
+    out_masks: Option<PathBuf>,
 }
 
 pub fn run(args: SegmentArgs) -> Result<()> {
@@ -58,6 +62,15 @@ pub fn run(args: SegmentArgs) -> Result<()> {
     overlay
         .save(&args.out)
         .with_context(|| format!("writing {}", args.out.display()))?;
+    if let Some(dir) = &args.out_masks {
+        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+        for (i, m) in masks.iter().enumerate() {
+            let path = dir.join(format!("mask-{i}.png"));
+            m.to_gray()
+                .save(&path)
+                .with_context(|| format!("writing {}", path.display()))?;
+        }
+    }
     if let Some(path) = &args.out_json {
         let rows: Vec<_> = masks
             .iter()
