@@ -183,30 +183,33 @@ pub(crate) fn match_scene(
     if hypotheses.is_empty() {
         return Err("no robot object is comparable with the gazed one".into());
     }
-    // The other ego objects, most distinctive first, with their plausible matches.
-    let mut others: Vec<(usize, Vec<usize>)> = (0..objects.len())
-        .filter(|&i| i != gazed && !same_object(&objects[i].mask, &objects[gazed].mask, 0.3))
-        .map(|i| {
-            // Only near-best matches in both directions: a context object that could match
-            // anything (a spurious piece of wall) would fit every hypothesis.
-            let best_of_i = sims[i].iter().copied().fold(f32::NEG_INFINITY, f32::max);
-            let mut js: Vec<usize> = (0..robot.len())
-                .filter(|&j| {
-                    let best_of_j = (0..objects.len())
-                        .filter(|&e| e != gazed)
-                        .map(|e| sims[e][j])
-                        .fold(f32::NEG_INFINITY, f32::max);
-                    sims[i][j] >= config.min_context_similarity
-                        && sims[i][j] >= best_of_i - config.context_margin
-                        && sims[i][j] >= best_of_j - config.context_margin
-                })
-                .collect();
-            js.sort_by(|&a, &b| sims[i][b].total_cmp(&sims[i][a]));
-            js.truncate(config.matches_per_object);
-            (i, js)
-        })
-        .filter(|(_, js)| !js.is_empty())
-        .collect();
+    // Per other ego object, the robot objects `keep` admits as its match, best first (at most
+    // `matches_per_object`); objects without any are left out.
+    let context_matches = |keep: &dyn Fn(usize, usize) -> bool| -> Vec<(usize, Vec<usize>)> {
+        (0..objects.len())
+            .filter(|&i| i != gazed && !same_object(&objects[i].mask, &objects[gazed].mask, 0.3))
+            .map(|i| {
+                let mut js: Vec<usize> = (0..robot.len()).filter(|&j| keep(i, j)).collect();
+                js.sort_by(|&a, &b| sims[i][b].total_cmp(&sims[i][a]));
+                js.truncate(config.matches_per_object);
+                (i, js)
+            })
+            .filter(|(_, js)| !js.is_empty())
+            .collect()
+    };
+    // The other ego objects, most distinctive first, with their plausible matches: only
+    // near-best matches in both directions, since a context object that could match anything
+    // (a spurious piece of wall) would fit every hypothesis.
+    let mut others = context_matches(&|i, j| {
+        let best_of_i = sims[i].iter().copied().fold(f32::NEG_INFINITY, f32::max);
+        let best_of_j = (0..objects.len())
+            .filter(|&e| e != gazed)
+            .map(|e| sims[e][j])
+            .fold(f32::NEG_INFINITY, f32::max);
+        sims[i][j] >= config.min_context_similarity
+            && sims[i][j] >= best_of_i - config.context_margin
+            && sims[i][j] >= best_of_j - config.context_margin
+    });
     others.sort_by(|a, b| sims[b.0][b.1[0]].total_cmp(&sims[a.0][a.1[0]]));
     others.truncate(config.max_context_objects);
     tracing::trace!(
@@ -237,18 +240,7 @@ pub(crate) fn match_scene(
         robot.iter().map(|&r| view.candidates[r].centroid).collect();
     // The map has to find its own inliers, so every plausible match is offered (not only the
     // mutual near-best ones the orientation search needs).
-    let pool: Vec<(usize, Vec<usize>)> = (0..objects.len())
-        .filter(|&i| i != gazed && !same_object(&objects[i].mask, &objects[gazed].mask, 0.3))
-        .map(|i| {
-            let mut js: Vec<usize> = (0..robot.len())
-                .filter(|&j| sims[i][j] >= config.min_context_similarity)
-                .collect();
-            js.sort_by(|&a, &b| sims[i][b].total_cmp(&sims[i][a]));
-            js.truncate(config.matches_per_object);
-            (i, js)
-        })
-        .filter(|(_, js)| !js.is_empty())
-        .collect();
+    let pool = context_matches(&|i, j| sims[i][j] >= config.min_context_similarity);
     let transfer = Transfer {
         sims: &sims,
         pool: &pool,
