@@ -594,12 +594,22 @@ fn support_holes(map: &LabelMap, support_frac: f32, min_enclosure: f32) -> Vec<L
             .map(|l| in_hull_area[l] as f32 >= HULL_MIN_INSIDE * area[l] as f32)
             .collect();
         let inside = |i: usize| in_hull(i) && mostly_in_hull[map.labels[i] as usize];
+        // The surface in shadow (under the arm) or in a spotlight is still the surface: the
+        // same chromaticity, darker or brighter.
+        let surface: Vec<bool> = (0..map.count as u32)
+            .map(|l| {
+                l == support
+                    || (!map.mean_rgb.is_empty()
+                        && lit_alike(map.mean_rgb[support as usize], map.mean_rgb[l as usize]))
+            })
+            .collect();
+        let on_surface = |i: usize| surface[map.labels[i] as usize];
         // Component id per pixel (0 = support, outside the hull or not yet visited); per
         // component, boundary edges on the support and elsewhere (hull, image border).
         let mut comp = vec![0u32; n];
         let mut edges: Vec<(u32, u32)> = vec![(0, 0)];
         for start in 0..n {
-            if comp[start] != 0 || map.labels[start] == support || !inside(start) {
+            if comp[start] != 0 || on_surface(start) || !inside(start) {
                 continue;
             }
             let id = edges.len() as u32;
@@ -609,7 +619,7 @@ fn support_holes(map: &LabelMap, support_frac: f32, min_enclosure: f32) -> Vec<L
             while let Some(i) = stack.pop() {
                 for j in neighbours4(i, w, h) {
                     match j {
-                        Some(j) if map.labels[j] == support => on_support += 1,
+                        Some(j) if on_surface(j) => on_support += 1,
                         Some(j) if !inside(j) => open += 1,
                         None => open += 1,
                         Some(j) if comp[j] == 0 => {
@@ -723,7 +733,7 @@ fn support_holes(map: &LabelMap, support_frac: f32, min_enclosure: f32) -> Vec<L
                 pixels.push(i);
                 for j in neighbours4(i, w, h) {
                     match j {
-                        Some(j) if map.labels[j] == support => on_support += 1,
+                        Some(j) if on_surface(j) => on_support += 1,
                         Some(j) if comp[j] == parent && reaching[map.labels[j] as usize] => {
                             on_reach += 1
                         }
@@ -774,6 +784,22 @@ fn support_holes(map: &LabelMap, support_frac: f32, min_enclosure: f32) -> Vec<L
 /// A segment joins a body reaching in from outside when its mean colour is this close (RGB
 /// distance) to a neighbouring segment of that body.
 const REACH_COLOUR_STEP: f32 = 45.0;
+
+/// Whether a segment of mean colour `b` is the surface of mean colour `a` under other light:
+/// the same chromaticity (rgb normalised by its sum, within `SHADOW_CHROMA`) at
+/// `SHADOW_BRIGHTNESS` times the brightness.
+fn lit_alike(a: [f32; 3], b: [f32; 3]) -> bool {
+    let (sa, sb) = (a.iter().sum::<f32>(), b.iter().sum::<f32>());
+    if sa <= 0.0 || sb <= 0.0 {
+        return false;
+    }
+    let ratio = sb / sa;
+    SHADOW_BRIGHTNESS.contains(&ratio)
+        && (0..3).all(|c| (a[c] / sa - b[c] / sb).abs() <= SHADOW_CHROMA)
+}
+
+const SHADOW_CHROMA: f32 = 0.01;
+const SHADOW_BRIGHTNESS: std::ops::RangeInclusive<f32> = 0.35..=1.6;
 
 /// A segment belongs inside a surface's convex hull when at least this fraction of it lies there.
 const HULL_MIN_INSIDE: f32 = 0.5;
@@ -1219,6 +1245,40 @@ mod tests {
                 .map(|m| (m.bbox(), m.area()))
                 .collect::<Vec<_>>()
         );
+    }
+
+    #[test]
+    fn a_shadow_on_the_table_is_the_table() {
+        // A flat table with a cup, and the shadow of something above it: the same colour at
+        // half the brightness, a band beside the cup.
+        let img = RgbImage::from_fn(320, 240, |x, y| {
+            let in_table = (20..300).contains(&x) && (30..230).contains(&y);
+            if (100..124).contains(&x) && (90..125).contains(&y) {
+                image::Rgb([30, 50, 190])
+            } else if in_table && (130..220).contains(&x) && (80..140).contains(&y) {
+                image::Rgb([75, 48, 25])
+            } else if in_table {
+                image::Rgb([150, 96, 50])
+            } else {
+                image::Rgb([90, 90, 95])
+            }
+        });
+        let seg = GraphSegmenter::new(GraphSegmenterConfig::default()).unwrap();
+        let objects = seg.objects(&img).unwrap();
+        let shadow = Mask::from_fn(320, 240, |x, y| {
+            (130..220).contains(&x) && (80..140).contains(&y)
+        });
+        assert!(
+            objects.iter().all(|m| m.iou(&shadow) < 0.3),
+            "the shadow is an object: {:?}",
+            objects.iter().map(|m| m.bbox()).collect::<Vec<_>>()
+        );
+        let cup = Mask::from_fn(320, 240, |x, y| {
+            (100..124).contains(&x) && (90..125).contains(&y)
+        });
+        assert!(objects.iter().any(|m| m.iou(&cup) > 0.8));
+        assert!(lit_alike([150.0, 96.0, 50.0], [75.0, 48.0, 25.0]));
+        assert!(!lit_alike([150.0, 96.0, 50.0], [75.0, 60.0, 25.0]));
     }
 
     #[test]
