@@ -295,10 +295,16 @@ fn demo_graph_grounds_tracks_and_prompts_every_frame() -> Result<()> {
         .lines()
         .filter(|l| l.contains("prompt-renderer") || l.contains("prompt_renderer"))
         .collect();
+    let prompted_seqs: std::collections::BTreeSet<u64> = prompted.iter().map(|p| p.seq).collect();
+    let missing: Vec<u64> = tracked_at
+        .keys()
+        .filter(|s| !prompted_seqs.contains(s))
+        .copied()
+        .collect();
     assert_eq!(
         prompted.len(),
         tracked.len(),
-        "one prompted_image per frame; renderer log:\n{}",
+        "one prompted_image per frame; missing frames {missing:?}; renderer log:\n{}",
         renderer_log.join("\n")
     );
     let robot_at: BTreeMap<u64, &Image> = robot.iter().map(|f| (f.seq, f)).collect();
