@@ -38,10 +38,7 @@ pub struct GroundBenchArgs {
 }
 
 pub fn run(args: GroundBenchArgs) -> Result<()> {
-    let config = match &args.config {
-        Some(path) => PerceptionConfig::from_yaml_file(path)?,
-        None => PerceptionConfig::default(),
-    };
+    let config = PerceptionConfig::from_optional_file(args.config.as_deref())?;
     let grounder = Grounder::new(config.grounding)?;
     let (ego, gaze, robot) = match (&args.ego, &args.robot, &args.gaze) {
         (Some(e), Some(r), Some(g)) => {

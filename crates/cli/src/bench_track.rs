@@ -39,10 +39,7 @@ const FRAMES: usize = 30;
 
 pub fn run(args: TrackBenchArgs) -> Result<()> {
     let (w, h) = args.size;
-    let config = match &args.config {
-        Some(path) => PerceptionConfig::from_yaml_file(path)?,
-        None => PerceptionConfig::default(),
-    };
+    let config = PerceptionConfig::from_optional_file(args.config.as_deref())?;
     let (frame, mask) = render_case(&args)?;
     let point = mask
         .centroid()

@@ -67,10 +67,7 @@ enum GazeField {
 }
 
 pub fn run(args: GroundArgs) -> Result<()> {
-    let config = match &args.config {
-        Some(path) => PerceptionConfig::from_yaml_file(path)?,
-        None => PerceptionConfig::default(),
-    };
+    let config = PerceptionConfig::from_optional_file(args.config.as_deref())?;
     let grounder = Grounder::new(config.grounding).context("building the grounding backends")?;
     if let Some(batch) = &args.batch {
         return run_batch(&grounder, batch);

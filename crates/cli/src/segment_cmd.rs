@@ -40,10 +40,7 @@ pub struct SegmentArgs {
 }
 
 pub fn run(args: SegmentArgs) -> Result<()> {
-    let config = match &args.config {
-        Some(path) => PerceptionConfig::from_yaml_file(path)?,
-        None => PerceptionConfig::default(),
-    };
+    let config = PerceptionConfig::from_optional_file(args.config.as_deref())?;
     let segmenter = config
         .grounding
         .segmenter

@@ -4,7 +4,7 @@
 //! ```yaml
 //! grounding:
 //!   features: { backend: handcrafted, patch_px: 8, scales: [0, 1, 2] }
-//!   segmenter: { backend: graph, thresholds: [100, 300, 1000] }
+//!   segmenter: { backend: graph, thresholds: [100, 300] }
 //!   twin_margin: 0.05
 //! fixation: { max_velocity_px_s: 400, min_duration_s: 0.1 }
 //! prompt: { mode: contour+heatmap, thickness_px: 3, sigma_px: 12 }
@@ -45,6 +45,11 @@ impl PerceptionConfig {
             .map_err(|e| PerceptionError::Config(format!("reading {}: {e}", path.display())))?;
         Self::from_yaml_str(&text)
             .map_err(|e| PerceptionError::Config(format!("{}: {e}", path.display())))
+    }
+
+    /// The settings of the file at `path`, or the defaults without one (a `--config` flag).
+    pub fn from_optional_file(path: Option<&Path>) -> Result<Self, PerceptionError> {
+        path.map_or_else(|| Ok(Self::default()), Self::from_yaml_file)
     }
 
     /// Checks the values serde cannot (ranges, combinations).

@@ -1,5 +1,6 @@
-//! Image resampling, one way for every stage: bilinear (a triangle filter, widened when
-//! shrinking), SIMD-accelerated by `fast_image_resize`.
+//! Colour image resampling (segmentation and feature working copies, zoomed ego regions):
+//! bilinear (a triangle filter, widened when shrinking), SIMD-accelerated by
+//! `fast_image_resize`.
 
 use fast_image_resize as fir;
 use image::RgbImage;

@@ -189,14 +189,16 @@ impl Grounder {
 
     /// Features and candidates of a robot frame (reusable for several gaze points).
     pub fn prepare_robot(&self, robot: &RgbImage) -> Result<RobotView, PerceptionError> {
-        self.describe_robot(robot, Candidates::All)
+        self.describe_robot(robot, image::imageops::grayscale(robot), Candidates::All)
     }
 
     /// [`Self::prepare_robot`], with every candidate granularity or only the whole objects
-    /// (what scene matching needs; the point-prompt fallback needs them all).
+    /// (what scene matching needs; the point-prompt fallback needs them all); `gray` is the
+    /// robot image's luma.
     fn describe_robot(
         &self,
         robot: &RgbImage,
+        gray: image::GrayImage,
         which: Candidates,
     ) -> Result<RobotView, PerceptionError> {
         non_empty("robot", robot)?;
@@ -218,7 +220,6 @@ impl Grounder {
             },
         };
         let t_segment = started.elapsed();
-        let objects = masks.objects.len();
         // Whole objects are what scene matching compares, so they are described now (and
         // dropped when no cell describes them); the other candidates on first use.
         let candidates: Vec<Candidate> = masks
@@ -250,7 +251,6 @@ impl Grounder {
                 })
             })
             .collect();
-        debug_assert!(candidates.iter().take_while(|c| c.object).count() <= objects);
         tracing::debug!(
             "robot view: features {:.1?}, segmentation {:.1?}, {} candidates described {:.1?}",
             t_features,
@@ -261,7 +261,7 @@ impl Grounder {
         Ok(RobotView {
             width: robot.width(),
             height: robot.height(),
-            gray: image::imageops::grayscale(robot),
+            gray,
             features,
             candidates,
             min_cell_coverage: self.config.min_cell_coverage,
@@ -288,12 +288,13 @@ impl Grounder {
         }
         non_empty("ego", ego)?;
         check_gaze(ego, gaze)?;
+        let gray = image::imageops::grayscale(robot);
         let (view, objects, pinned) = if self.config.threads >= 2 {
             // The ego side is the lighter one: it also scans the robot image for the gaze
             // patch, which scene matching may want.
-            let gray = image::imageops::grayscale(robot);
             std::thread::scope(|s| {
-                let view = s.spawn(|| self.describe_robot(robot, Candidates::Objects));
+                let view =
+                    s.spawn(|| self.describe_robot(robot, gray.clone(), Candidates::Objects));
                 let objects = scene::ego_objects(self, ego, gaze);
                 let pinned = self.pin(ego, gaze, &gray)();
                 let view = view.join().expect("describing the robot view panicked");
@@ -301,22 +302,40 @@ impl Grounder {
             })
         } else {
             (
-                self.describe_robot(robot, Candidates::Objects),
+                self.describe_robot(robot, gray, Candidates::Objects),
                 scene::ego_objects(self, ego, gaze),
                 None,
             )
         };
         let view = view?;
         let lazy = self.pin(ego, gaze, &view.gray);
-        let pin = || pinned.unwrap_or_else(&lazy);
+        self.scene_then_points(ego, gaze, robot, &view, objects, &|| {
+            pinned.unwrap_or_else(&lazy)
+        })
+    }
+
+    /// Scene matching with the ego objects, else point-prompt matching (on a view with every
+    /// candidate, described now if `view` has only the whole objects).
+    fn scene_then_points(
+        &self,
+        ego: &RgbImage,
+        gaze: PixelPoint,
+        robot: &RgbImage,
+        view: &RobotView,
+        objects: Result<Vec<scene::EgoObject>, scene::NoScene>,
+        pin: &dyn Fn() -> Option<(PixelPoint, f32)>,
+    ) -> Result<Grounding, PerceptionError> {
         match objects
-            .and_then(|o| scene::match_scene(self, o, gaze, &view, &|| pin().map(|(p, _)| p)))
+            .and_then(|o| scene::match_scene(self, o, gaze, view, &|| pin().map(|(p, _)| p)))
         {
-            Ok(m) => return self.finish_scene(ego, gaze, robot, &view, m),
+            Ok(m) => return self.finish_scene(ego, gaze, robot, view, m),
             Err(why) => tracing::debug!("scene matching not used: {why}"),
         }
+        if view.complete {
+            return self.ground_points(ego, gaze, view, pin);
+        }
         let full = self.prepare_robot(robot)?;
-        self.ground_points(ego, gaze, &full, &pin)
+        self.ground_points(ego, gaze, &full, pin)
     }
 
     /// The gaze patch found in the robot view, computed on first call: a strong, unique match
@@ -370,20 +389,13 @@ impl Grounder {
             });
         }
         check_gaze(ego, gaze)?;
+        let objects = if self.config.scene.enabled {
+            scene::ego_objects(self, ego, gaze)
+        } else {
+            Err("scene matching is off (scene.enabled)".into())
+        };
         let pin = self.pin(ego, gaze, &view.gray);
-        if self.config.scene.enabled {
-            let scene = scene::ego_objects(self, ego, gaze)
-                .and_then(|o| scene::match_scene(self, o, gaze, view, &|| pin().map(|(p, _)| p)));
-            match scene {
-                Ok(m) => return self.finish_scene(ego, gaze, robot, view, m),
-                Err(why) => tracing::debug!("scene matching not used: {why}"),
-            }
-        }
-        if !view.complete {
-            let full = self.prepare_robot(robot)?;
-            return self.ground_points(ego, gaze, &full, &pin);
-        }
-        self.ground_points(ego, gaze, view, &pin)
+        self.scene_then_points(ego, gaze, robot, view, objects, &pin)
     }
 
     /// Point-prompt matching: the ego masks at the gaze against every robot candidate.

@@ -200,15 +200,22 @@ pub(crate) fn match_scene(
     // The other ego objects, most distinctive first, with their plausible matches: only
     // near-best matches in both directions, since a context object that could match anything
     // (a spurious piece of wall) would fit every hypothesis.
+    let best_of_ego: Vec<f32> = sims
+        .iter()
+        .map(|row| row.iter().copied().fold(f32::NEG_INFINITY, f32::max))
+        .collect();
+    let best_of_robot: Vec<f32> = (0..robot.len())
+        .map(|j| {
+            (0..objects.len())
+                .filter(|&e| e != gazed)
+                .map(|e| sims[e][j])
+                .fold(f32::NEG_INFINITY, f32::max)
+        })
+        .collect();
     let mut others = context_matches(&|i, j| {
-        let best_of_i = sims[i].iter().copied().fold(f32::NEG_INFINITY, f32::max);
-        let best_of_j = (0..objects.len())
-            .filter(|&e| e != gazed)
-            .map(|e| sims[e][j])
-            .fold(f32::NEG_INFINITY, f32::max);
         sims[i][j] >= config.min_context_similarity
-            && sims[i][j] >= best_of_i - config.context_margin
-            && sims[i][j] >= best_of_j - config.context_margin
+            && sims[i][j] >= best_of_ego[i] - config.context_margin
+            && sims[i][j] >= best_of_robot[j] - config.context_margin
     });
     others.sort_by(|a, b| sims[b.0][b.1[0]].total_cmp(&sims[a.0][a.1[0]]));
     others.truncate(config.max_context_objects);
@@ -235,6 +242,7 @@ pub(crate) fn match_scene(
             .fold(0.0, f32::max);
         bounds[k] = bounds[k + 1] + gain;
     }
+    let diagonal = ((view.width as f32).powi(2) + (view.height as f32).powi(2)).sqrt();
     let ego_points: Vec<PixelPoint> = objects.iter().map(|o| o.centroid).collect();
     let robot_points: Vec<PixelPoint> =
         robot.iter().map(|&r| view.candidates[r].centroid).collect();
@@ -249,8 +257,7 @@ pub(crate) fn match_scene(
         distinct: &distinct,
         min_sim: config.min_context_similarity,
         inlier_gain: config.transfer_inlier_gain,
-        tol_px: config.transfer_tol_frac
-            * ((view.width as f32).powi(2) + (view.height as f32).powi(2)).sqrt(),
+        tol_px: config.transfer_tol_frac * diagonal,
         limits: MapLimits {
             scale: (config.transfer_scale[0], config.transfer_scale[1]),
             max_anisotropy: config.transfer_max_anisotropy,
@@ -258,41 +265,39 @@ pub(crate) fn match_scene(
     };
     let mut scored: Vec<(usize, f32, usize)> = Vec::new();
     for &t in &hypotheses {
-        let robot_tol = config.min_triangle * side(&view.candidates[robot[t]].mask);
-        let mut search = Search {
-            sims: &sims,
-            others: &others,
-            ego: objects.iter().map(|o| o.centroid).collect(),
-            robot: robot.iter().map(|&r| view.candidates[r].centroid).collect(),
-            distinct: &distinct,
-            ego_tol,
-            robot_tol,
-            min_sim: config.min_context_similarity,
-            penalty: config.orientation_penalty,
-            matched: vec![(gazed, t)],
-            best: (f32::NEG_INFINITY, 0),
-            best_pairs: Vec::new(),
-            visits: 0,
-            bound: bounds.clone(),
-            metric_tol: config.metric_tol_frac
-                * ((view.width as f32).powi(2) + (view.height as f32).powi(2)).sqrt(),
-            metric_weight: config.metric_weight,
-        };
-        // With the layout off, appearance alone decides (and look-alikes stay ambiguous).
-        if !g.config().layout.enabled {
-            search.best = (0.0, 0);
+        // (score, agreeing context objects, their pairs); with the layout off, appearance
+        // alone decides (and look-alikes stay ambiguous).
+        let (context, agreeing, pairs) = if !g.config().layout.enabled {
+            (0.0, 0, Vec::new())
         } else if config.context == ContextModel::Transfer {
             let fit = transfer.fit(gazed, t);
-            search.best = (fit.score, fit.pairs.len());
-            search.best_pairs = fit.pairs;
+            (fit.score, fit.pairs.len(), fit.pairs)
         } else {
+            let mut search = Search {
+                sims: &sims,
+                others: &others,
+                ego: &ego_points,
+                robot: &robot_points,
+                distinct: &distinct,
+                ego_tol,
+                robot_tol: config.min_triangle * side(&view.candidates[robot[t]].mask),
+                min_sim: config.min_context_similarity,
+                penalty: config.orientation_penalty,
+                matched: vec![(gazed, t)],
+                best: (f32::NEG_INFINITY, 0),
+                best_pairs: Vec::new(),
+                visits: 0,
+                bound: &bounds,
+                metric_tol: config.metric_tol_frac * diagonal,
+                metric_weight: config.metric_weight,
+            };
             search.run(0, 0.0);
-        }
+            (search.best.0, search.best.1, search.best_pairs)
+        };
         tracing::trace!(
             "hypothesis {:?}: context {:?}",
             view.candidates[robot[t]].centroid,
-            search
-                .best_pairs
+            pairs
                 .iter()
                 .map(|&(i, j)| (
                     objects[i].centroid.u as i32,
@@ -303,7 +308,6 @@ pub(crate) fn match_scene(
                 ))
                 .collect::<Vec<_>>()
         );
-        let (context, agreeing) = search.best;
         scored.push((
             t,
             config.appearance_weight * sims[gazed][t] + context,
@@ -367,8 +371,8 @@ const PIN_MAX_SCALE: f32 = 1.5;
 struct Search<'a> {
     sims: &'a [Vec<f32>],
     others: &'a [(usize, Vec<usize>)],
-    ego: Vec<PixelPoint>,
-    robot: Vec<PixelPoint>,
+    ego: &'a [PixelPoint],
+    robot: &'a [PixelPoint],
     distinct: &'a dyn Fn(usize, usize) -> bool,
     ego_tol: f32,
     robot_tol: f32,
@@ -381,7 +385,7 @@ struct Search<'a> {
     best_pairs: Vec<(usize, usize)>,
     visits: usize,
     /// `bound[k]`: the most context objects `k..` can add.
-    bound: Vec<f32>,
+    bound: &'a [f32],
     metric_tol: f32,
     metric_weight: f32,
 }

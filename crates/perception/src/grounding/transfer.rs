@@ -138,7 +138,6 @@ impl Transfer<'_> {
             .filter(|&(_, j)| (self.distinct)(j, target))
             .collect();
         let mut best = ContextFit::default();
-        let mut best_map: Option<Affine> = None;
         for (a, &(ia, ja)) in flat.iter().enumerate() {
             for &(ib, jb) in &flat[a + 1..] {
                 if ia == ib || !(self.distinct)(ja, jb) {
@@ -155,12 +154,11 @@ impl Transfer<'_> {
                 let fit = self.score(&map, target);
                 if fit.score > best.score {
                     best = fit;
-                    best_map = Some(map);
                 }
             }
         }
         // Refit on everything the best map explains: three pairs carry all their noise.
-        if best.pairs.len() >= 3 && best_map.is_some() {
+        if best.pairs.len() >= 3 {
             let mut pairs = vec![anchor];
             pairs.extend(
                 best.pairs
