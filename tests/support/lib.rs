@@ -11,10 +11,19 @@ use anyhow::{Context, Result, bail};
 
 /// The repository root.
 pub fn repo_root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
+    manifest_dir()
         .parent()
         .expect("tests/ has a parent")
         .to_path_buf()
+}
+
+/// This package's folder, as `cargo test` tells the test at run time. Not `env!`: clones of
+/// the repository share one build cache, and a test binary built in another clone (sources
+/// unchanged, so not rebuilt) would point into that clone.
+pub fn manifest_dir() -> PathBuf {
+    std::env::var_os("CARGO_MANIFEST_DIR")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")))
 }
 
 /// Absolute path of a workspace binary, e.g. `replayer`.

@@ -12,7 +12,10 @@ use image::{Rgb, RgbImage};
 const FRAME_NS: u64 = 100_000_000; // 10 Hz
 
 fn fixture(name: &str) -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+    // The folder `cargo test` names at run time (a shared build cache may hold a binary
+    // compiled in another clone of the repository).
+    std::env::var_os("CARGO_MANIFEST_DIR")
+        .map_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")), PathBuf::from)
         .join("tests/fixtures")
         .join(name)
 }

@@ -4,7 +4,7 @@
 //! Render sizes are small and episodes short so the file runs in seconds on a laptop CPU. The
 //! tests share one lock: each scene owns EGL contexts, and serial rendering keeps timings sane.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::sync::Mutex;
 
 use gaze2act_sim::{G1Mode, SceneConfig, SimError, SimFrame, SimScene};
@@ -55,11 +55,15 @@ fn run(config: &SceneConfig) -> Vec<SimFrame> {
     frames
 }
 
+/// The crate folder `cargo test` names at run time (a shared build cache may hold a binary
+/// compiled in another clone of the repository).
+fn manifest_dir() -> PathBuf {
+    std::env::var_os("CARGO_MANIFEST_DIR")
+        .map_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")), PathBuf::from)
+}
+
 fn g1_available() -> bool {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../..")
-        .join(G1_MODEL)
-        .is_file()
+    manifest_dir().join("../..").join(G1_MODEL).is_file()
 }
 
 #[test]
@@ -256,9 +260,8 @@ fn bad_scripts_fail_with_the_offending_key() {
         SceneConfig::from_yaml_str("objects: [{name: x, kind: teapot, pos: [0.5, 0]}]\n")
             .expect_err("kind");
     assert!(bad_kind.to_string().contains("teapot"), "{bad_kind}");
-    let default = SceneConfig::from_yaml_file(
-        Path::new(env!("CARGO_MANIFEST_DIR")).join("../../configs/sim/scene-default.yml"),
-    )
-    .expect("the shipped default scene parses");
+    let default =
+        SceneConfig::from_yaml_file(manifest_dir().join("../../configs/sim/scene-default.yml"))
+            .expect("the shipped default scene parses");
     assert!((8.0..=10.0).contains(&default.episode_duration_s()));
 }

@@ -151,9 +151,11 @@ pub struct SceneConfig {
     /// Colour histograms see every object at this size (longer side, pixels): a pattern that
     /// the far view blurs is blurred in the near one too. Default 16.
     pub colour_side_px: u32,
-    /// Robot objects within this similarity of the best are hypotheses. Default 0.15.
+    /// Robot objects within this similarity of the best are hypotheses. Default 0.5: a twin
+    /// seen from the other side (its handle, its lid hidden) can look much less like the gazed
+    /// one than its sibling does, and only the context can tell.
     pub hypothesis_margin: f32,
-    /// Most hypotheses scored. Default 5.
+    /// Most hypotheses scored. Default 10.
     pub max_hypotheses: usize,
     /// A context object's match needs at least this similarity, and contributes what it has
     /// above it. Default 0.6.
@@ -180,19 +182,20 @@ pub struct SceneConfig {
     pub min_triangle: f32,
     /// Weight of the gazed object's own appearance in a hypothesis's score. Default 4.
     pub appearance_weight: f32,
-    /// How the other objects vouch for a hypothesis: `transfer` (the default), the affine
-    /// view-to-view map through the hypothesis that the most of them fit; `orientation`, the
-    /// matching of them that flips the fewest triangles.
+    /// How the other objects vouch for a hypothesis: `homography` (the default), the plane
+    /// homography through the hypothesis that the most of them fit (affine maps when no
+    /// hypothesis has the three context objects a homography needs); `transfer`, affine maps
+    /// only; `orientation`, the matching of them that flips the fewest triangles.
     pub context: ContextModel,
-    /// `transfer`: a mapped ego object lands on a robot object within this fraction of the robot
+    /// `homography` and `transfer`: a mapped ego object lands on a robot object within this fraction of the robot
     /// image diagonal (centroids stand above the table, so they do not map exactly). Default 0.06.
     pub transfer_tol_frac: f32,
-    /// `transfer`: score for each object landing on a look-alike, on top of its similarity above
+    /// `homography` and `transfer`: score for each object landing on a look-alike, on top of its similarity above
     /// `min_context_similarity`. Default 0.1.
     pub transfer_inlier_gain: f32,
-    /// `transfer`: robot pixels per ego pixel a map may have. Default [0.3, 15].
+    /// `homography` and `transfer`: robot pixels per ego pixel a map may have. Default [0.3, 15].
     pub transfer_scale: [f32; 2],
-    /// `transfer`: largest ratio of a map's two stretches (the wearer's grazing view of the
+    /// `homography` and `transfer`: largest ratio of a map's two stretches (the wearer's grazing view of the
     /// table foreshortens it). Default 4.
     pub transfer_max_anisotropy: f32,
     /// Objects at least this elongated (sqrt of the ratio of their second moments) in both views
@@ -209,6 +212,8 @@ pub struct SceneConfig {
 pub enum ContextModel {
     /// An affine view-to-view map through the hypothesis, fitted to the other objects.
     Transfer,
+    /// A plane homography through the hypothesis, fitted to the other objects.
+    Homography,
     /// Triangle orientations kept by a matching of the other objects.
     Orientation,
 }
@@ -223,8 +228,8 @@ impl Default for SceneConfig {
             gaze_slack_px: 4.0,
             colour_weight: 0.5,
             colour_side_px: 16,
-            hypothesis_margin: 0.15,
-            max_hypotheses: 5,
+            hypothesis_margin: 0.5,
+            max_hypotheses: 10,
             min_context_similarity: 0.6,
             context_margin: 0.2,
             matches_per_object: 3,
@@ -234,7 +239,7 @@ impl Default for SceneConfig {
             metric_weight: 0.0,
             min_triangle: 1.0,
             appearance_weight: 4.0,
-            context: ContextModel::Transfer,
+            context: ContextModel::Homography,
             transfer_tol_frac: 0.06,
             transfer_inlier_gain: 0.1,
             transfer_scale: [0.3, 15.0],

@@ -14,7 +14,7 @@ use image::RgbImage;
 
 use super::coarse::{Reference, grow};
 use super::config::ContextModel;
-use super::transfer::{Affine, MapLimits, Transfer};
+use super::transfer::{Affine, ContextFit, Homography, MapLimits, PlaneMap, Transfer};
 use super::{Grounder, RobotView, same_object};
 use crate::Mask;
 use crate::features::{colour_histogram, cosine, extract_region, histogram_similarity};
@@ -263,15 +263,43 @@ pub(crate) fn match_scene(
             max_anisotropy: config.transfer_max_anisotropy,
         },
     };
+    // Homography context where the scene has the objects to fix one (a minimal sample is the
+    // hypothesis and three more); with fewer, every hypothesis is judged by affine maps.
+    let mapped: Option<Vec<ContextFit>> = match config.context {
+        _ if !g.config().layout.enabled => None,
+        ContextModel::Orientation => None,
+        ContextModel::Transfer => Some(
+            hypotheses
+                .iter()
+                .map(|&t| transfer.fit::<Affine>(gazed, t))
+                .collect(),
+        ),
+        ContextModel::Homography => {
+            let fits: Vec<ContextFit> = hypotheses
+                .iter()
+                .map(|&t| transfer.fit::<Homography>(gazed, t))
+                .collect();
+            if fits.iter().any(|f| f.pairs.len() + 1 >= Homography::SAMPLE) {
+                Some(fits)
+            } else {
+                Some(
+                    hypotheses
+                        .iter()
+                        .map(|&t| transfer.fit::<Affine>(gazed, t))
+                        .collect(),
+                )
+            }
+        }
+    };
     let mut scored: Vec<(usize, f32, usize)> = Vec::new();
-    for &t in &hypotheses {
+    for (h, &t) in hypotheses.iter().enumerate() {
         // (score, agreeing context objects, their pairs); with the layout off, appearance
         // alone decides (and look-alikes stay ambiguous).
         let (context, agreeing, pairs) = if !g.config().layout.enabled {
             (0.0, 0, Vec::new())
-        } else if config.context == ContextModel::Transfer {
-            let fit = transfer.fit(gazed, t);
-            (fit.score, fit.pairs.len(), fit.pairs)
+        } else if let Some(fits) = &mapped {
+            let fit = &fits[h];
+            (fit.score, fit.pairs.len(), fit.pairs.clone())
         } else {
             let mut search = Search {
                 sims: &sims,

@@ -1,20 +1,32 @@
 //! View transfer: the ego view's table-top layout mapped into the robot view, as scene context
 //! for one hypothesis.
 //!
-//! Objects on one surface seen by two cameras are related by a plane homography. Over a table
-//! top an affine map is close to it (object centroids stand above the plane, which costs more
-//! than the perspective term), and three pairs fix one. For a hypothesis (gazed ego object →
-//! one robot object), every affine map through it and two more appearance-compatible pairs is
-//! tried, and the map under which the most other ego objects land on a robot object that looks
-//! like them wins. A table holds few objects, so the minimal samples are enumerated rather than
-//! drawn (RANSAC without the randomness). The winner's inliers are refitted by least squares
-//! and scored again.
+//! Objects on one surface seen by two cameras are related by a plane homography
+//! ([`Homography`], four pairs fix one). Where the scene has too few objects for that, an
+//! [`Affine`] map (three pairs) stands in; it ignores the difference in perspective between a
+//! grazing first-person view and a camera looking down at the near table, which costs tens of
+//! pixels across the table. For a hypothesis (gazed ego object → one robot object), every map
+//! through it and a minimal sample of appearance-compatible pairs is tried, and the map under
+//! which the most other ego objects land on a robot object that looks like them wins. A table
+//! holds few objects, so the minimal samples are enumerated rather than drawn (RANSAC without
+//! the randomness). The winner's inliers are refitted by least squares and scored again.
 //!
 //! Unlike triangle orientations, distances tell apart two look-alikes that sit on the same side
 //! of every other object; unlike a fit over all matches, a robot hand held above the table (no
 //! planar map explains it) is simply an outlier.
 
 use gaze2act_messages::PixelPoint;
+
+/// A map between the two views' images of the table plane, fitted to object centroid pairs.
+pub(crate) trait PlaneMap: Sized {
+    /// Pairs (the hypothesis included) that fix a map: a minimal sample.
+    const SAMPLE: usize;
+    /// The least-squares map of at least `SAMPLE` pairs; `None` when they are degenerate.
+    fn fit(pairs: &[(PixelPoint, PixelPoint)]) -> Option<Self>;
+    fn apply(&self, p: PixelPoint) -> PixelPoint;
+    /// The map's linear part at `p` (row-major), `None` where `p` maps to infinity or behind it.
+    fn jacobian(&self, p: PixelPoint) -> Option<[[f32; 2]; 2]>;
+}
 
 /// A least-squares affine map between two views' points.
 #[derive(Debug, Clone)]
@@ -25,9 +37,10 @@ pub(crate) struct Affine {
     centre: (f32, f32),
 }
 
-impl Affine {
-    /// The least-squares map of at least three pairs; `None` when they are collinear.
-    pub(crate) fn fit(pairs: &[(PixelPoint, PixelPoint)]) -> Option<Self> {
+impl PlaneMap for Affine {
+    const SAMPLE: usize = 3;
+
+    fn fit(pairs: &[(PixelPoint, PixelPoint)]) -> Option<Self> {
         let n = pairs.len() as f32;
         let centre = (
             pairs.iter().map(|p| p.0.u).sum::<f32>() / n,
@@ -52,7 +65,7 @@ impl Affine {
         })
     }
 
-    pub(crate) fn apply(&self, p: PixelPoint) -> PixelPoint {
+    fn apply(&self, p: PixelPoint) -> PixelPoint {
         let (u, v) = (p.u - self.centre.0, p.v - self.centre.1);
         let [a, b] = &self.rows;
         PixelPoint {
@@ -61,17 +74,136 @@ impl Affine {
         }
     }
 
-    /// The linear part's singular values, largest first.
-    fn stretches(&self) -> (f32, f32) {
+    fn jacobian(&self, _: PixelPoint) -> Option<[[f32; 2]; 2]> {
         let [a, b] = &self.rows;
-        let m = nalgebra::Matrix2::new(a[0], a[1], b[0], b[1]);
-        let s = m.singular_values();
-        (s[0].max(s[1]), s[0].min(s[1]))
+        Some([[a[0], a[1]], [b[0], b[1]]])
+    }
+}
+
+/// A plane-to-plane homography: what two pinhole views of one flat surface are related by.
+/// Where the views' perspective differs (a grazing first-person view against a camera looking
+/// down at the near table), an affine map is off by tens of pixels across the table.
+#[derive(Debug, Clone)]
+pub(crate) struct Homography {
+    /// Maps ego pixels to robot pixels, both in homogeneous coordinates.
+    h: nalgebra::Matrix3<f64>,
+}
+
+/// Hartley normalisation: centroid at the origin, mean distance √2.
+fn normalising(points: impl Iterator<Item = PixelPoint> + Clone) -> Option<nalgebra::Matrix3<f64>> {
+    let n = points.clone().count() as f64;
+    let (cu, cv) = points.clone().fold((0.0, 0.0), |(u, v), p| {
+        (u + f64::from(p.u) / n, v + f64::from(p.v) / n)
+    });
+    let spread = points
+        .map(|p| ((f64::from(p.u) - cu).powi(2) + (f64::from(p.v) - cv).powi(2)).sqrt())
+        .sum::<f64>()
+        / n;
+    if spread <= 1e-9 {
+        return None;
+    }
+    let s = std::f64::consts::SQRT_2 / spread;
+    Some(nalgebra::Matrix3::new(
+        s,
+        0.0,
+        -s * cu,
+        0.0,
+        s,
+        -s * cv,
+        0.0,
+        0.0,
+        1.0,
+    ))
+}
+
+impl PlaneMap for Homography {
+    const SAMPLE: usize = 4;
+
+    fn fit(pairs: &[(PixelPoint, PixelPoint)]) -> Option<Self> {
+        if pairs.len() < Self::SAMPLE {
+            return None;
+        }
+        let te = normalising(pairs.iter().map(|p| p.0))?;
+        let tr = normalising(pairs.iter().map(|p| p.1))?;
+        let normalised = pairs.iter().map(|(e, r)| {
+            let e = te * nalgebra::Vector3::new(f64::from(e.u), f64::from(e.v), 1.0);
+            let r = tr * nalgebra::Vector3::new(f64::from(r.u), f64::from(r.v), 1.0);
+            (e[0], e[1], r[0], r[1])
+        });
+        let hn = if pairs.len() == Self::SAMPLE {
+            // A minimal sample (the search's inner loop): with h₃₃ = 1 the eight constraints
+            // are a square system.
+            let mut a = nalgebra::SMatrix::<f64, 8, 8>::zeros();
+            let mut b = nalgebra::SVector::<f64, 8>::zeros();
+            for (k, (x, y, u, v)) in normalised.enumerate() {
+                let rows = [
+                    ([x, y, 1.0, 0.0, 0.0, 0.0, -u * x, -u * y], u),
+                    ([0.0, 0.0, 0.0, x, y, 1.0, -v * x, -v * y], v),
+                ];
+                for (r, (row, rhs)) in rows.into_iter().enumerate() {
+                    for (c, value) in row.into_iter().enumerate() {
+                        a[(2 * k + r, c)] = value;
+                    }
+                    b[2 * k + r] = rhs;
+                }
+            }
+            let lu = a.lu();
+            // Three collinear points (or two coincident) leave the system singular.
+            let pivots = lu.u().diagonal().abs();
+            if pivots.min() <= 1e-9 * pivots.max().max(1e-12) {
+                return None;
+            }
+            let x = lu.solve(&b)?;
+            nalgebra::Matrix3::new(x[0], x[1], x[2], x[3], x[4], x[5], x[6], x[7], 1.0)
+        } else {
+            // Direct linear transform: the null vector of the stacked constraints, as the
+            // eigenvector of AᵀA with the smallest eigenvalue (AᵀA is 9×9 whatever the count).
+            let mut ata = nalgebra::SMatrix::<f64, 9, 9>::zeros();
+            for (x, y, u, v) in normalised {
+                for row in [
+                    [-x, -y, -1.0, 0.0, 0.0, 0.0, u * x, u * y, u],
+                    [0.0, 0.0, 0.0, -x, -y, -1.0, v * x, v * y, v],
+                ] {
+                    let a = nalgebra::SVector::<f64, 9>::from(row);
+                    ata += a * a.transpose();
+                }
+            }
+            let eigen = ata.symmetric_eigen();
+            let mut order: Vec<usize> = (0..9).collect();
+            order.sort_by(|&a, &b| eigen.eigenvalues[a].total_cmp(&eigen.eigenvalues[b]));
+            // A second (near-)null direction: the pairs do not fix one map (collinear points).
+            if eigen.eigenvalues[order[1]] <= 1e-9 * eigen.eigenvalues.max().max(1e-12) {
+                return None;
+            }
+            let v = eigen.eigenvectors.column(order[0]);
+            nalgebra::Matrix3::new(v[0], v[1], v[2], v[3], v[4], v[5], v[6], v[7], v[8])
+        };
+        let h = tr.try_inverse()? * hn * te;
+        // Sign fixed so the ego points map in front (positive w).
+        let w = |p: PixelPoint| h[(2, 0)] * f64::from(p.u) + h[(2, 1)] * f64::from(p.v) + h[(2, 2)];
+        let h = if w(pairs[0].0) < 0.0 { -h } else { h };
+        h.iter().all(|x| x.is_finite()).then_some(Self { h })
     }
 
-    fn determinant(&self) -> f32 {
-        let [a, b] = &self.rows;
-        a[0] * b[1] - a[1] * b[0]
+    fn apply(&self, p: PixelPoint) -> PixelPoint {
+        let q = self.h * nalgebra::Vector3::new(f64::from(p.u), f64::from(p.v), 1.0);
+        PixelPoint {
+            u: (q[0] / q[2]) as f32,
+            v: (q[1] / q[2]) as f32,
+        }
+    }
+
+    fn jacobian(&self, p: PixelPoint) -> Option<[[f32; 2]; 2]> {
+        let h = &self.h;
+        let (x, y) = (f64::from(p.u), f64::from(p.v));
+        let w = h[(2, 0)] * x + h[(2, 1)] * y + h[(2, 2)];
+        if w <= 1e-12 {
+            return None;
+        }
+        let u = (h[(0, 0)] * x + h[(0, 1)] * y + h[(0, 2)]) / w;
+        let v = (h[(1, 0)] * x + h[(1, 1)] * y + h[(1, 2)]) / w;
+        let d = |r: usize, c: usize, m: f64| ((h[(r, c)] - m * h[(2, c)]) / w) as f32;
+        Some([[d(0, 0, u), d(0, 1, u)], [d(1, 0, v), d(1, 1, v)]])
     }
 }
 
@@ -85,17 +217,23 @@ pub(crate) struct MapLimits {
 }
 
 impl MapLimits {
-    fn admits(&self, map: &Affine) -> bool {
-        // Both views look down on the surface: the map keeps orientation.
-        let det = map.determinant();
-        if det.is_nan() || det <= 0.0 {
-            return false;
-        }
-        let (big, small) = map.stretches();
-        let scale = det.sqrt();
-        small > 0.0
-            && big / small <= self.max_anisotropy
-            && (self.scale.0..=self.scale.1).contains(&scale)
+    /// Whether the map is plausible at every one of `points` (ego pixels).
+    fn admits(&self, map: &impl PlaneMap, points: &[PixelPoint]) -> bool {
+        points.iter().all(|&p| {
+            let Some([[a, b], [c, d]]) = map.jacobian(p) else {
+                return false;
+            };
+            // Both views look down on the surface: the map keeps orientation.
+            let det = a * d - b * c;
+            if det.is_nan() || det <= 0.0 {
+                return false;
+            }
+            let s = nalgebra::Matrix2::new(a, b, c, d).singular_values();
+            let (big, small) = (s[0].max(s[1]), s[0].min(s[1]));
+            small > 0.0
+                && big / small <= self.max_anisotropy
+                && (self.scale.0..=self.scale.1).contains(&det.sqrt())
+        })
     }
 }
 
@@ -128,8 +266,9 @@ pub(crate) struct ContextFit {
 }
 
 impl Transfer<'_> {
-    /// The best-supported map sending ego object `gazed` onto robot object `target`.
-    pub(crate) fn fit(&self, gazed: usize, target: usize) -> ContextFit {
+    /// The best-supported map of model `M` sending ego object `gazed` onto robot object
+    /// `target`.
+    pub(crate) fn fit<M: PlaneMap>(&self, gazed: usize, target: usize) -> ContextFit {
         let anchor = (self.ego[gazed], self.robot[target]);
         let flat: Vec<(usize, usize)> = self
             .pool
@@ -137,35 +276,22 @@ impl Transfer<'_> {
             .flat_map(|(i, js)| js.iter().map(move |&j| (*i, j)))
             .filter(|&(_, j)| (self.distinct)(j, target))
             .collect();
+        // Where a map must be plausible: at every ego object it could move.
+        let mut at: Vec<PixelPoint> = vec![anchor.0];
+        at.extend(self.pool.iter().map(|(i, _)| self.ego[*i]));
         let mut best = ContextFit::default();
-        for (a, &(ia, ja)) in flat.iter().enumerate() {
-            for &(ib, jb) in &flat[a + 1..] {
-                if ia == ib || !(self.distinct)(ja, jb) {
-                    continue;
-                }
-                let sample = [
-                    anchor,
-                    (self.ego[ia], self.robot[ja]),
-                    (self.ego[ib], self.robot[jb]),
-                ];
-                let Some(map) = Affine::fit(&sample).filter(|m| self.limits.admits(m)) else {
-                    continue;
-                };
-                let fit = self.score(&map, target);
-                if fit.score > best.score {
-                    best = fit;
-                }
-            }
-        }
-        // Refit on everything the best map explains: three pairs carry all their noise.
-        if best.pairs.len() >= 3 {
+        let mut sample = vec![anchor];
+        let mut used: Vec<(usize, usize)> = Vec::new();
+        self.enumerate::<M>(&flat, 0, &mut sample, &mut used, &at, target, &mut best);
+        // Refit on everything the best map explains: a minimal sample carries all its noise.
+        if best.pairs.len() >= M::SAMPLE {
             let mut pairs = vec![anchor];
             pairs.extend(
                 best.pairs
                     .iter()
                     .map(|&(i, j)| (self.ego[i], self.robot[j])),
             );
-            if let Some(map) = Affine::fit(&pairs).filter(|m| self.limits.admits(m)) {
+            if let Some(map) = M::fit(&pairs).filter(|m| self.keeps_anchor(m, anchor, &at)) {
                 let refit = self.score(&map, target);
                 if refit.score > best.score {
                     best = refit;
@@ -175,9 +301,58 @@ impl Transfer<'_> {
         best
     }
 
+    /// Every minimal sample (the anchor and `M::SAMPLE − 1` pairs of `flat` from `from` on,
+    /// no ego or robot object twice): fit, check, score, keep the best.
+    #[allow(clippy::too_many_arguments)]
+    fn enumerate<M: PlaneMap>(
+        &self,
+        flat: &[(usize, usize)],
+        from: usize,
+        sample: &mut Vec<(PixelPoint, PixelPoint)>,
+        used: &mut Vec<(usize, usize)>,
+        at: &[PixelPoint],
+        target: usize,
+        best: &mut ContextFit,
+    ) {
+        if sample.len() == M::SAMPLE {
+            if let Some(map) = M::fit(sample).filter(|m| self.limits.admits(m, at)) {
+                let fit = self.score(&map, target);
+                if fit.score > best.score {
+                    *best = fit;
+                }
+            }
+            return;
+        }
+        for (k, &(i, j)) in flat.iter().enumerate().skip(from) {
+            if used
+                .iter()
+                .any(|&(ui, uj)| ui == i || !(self.distinct)(uj, j))
+            {
+                continue;
+            }
+            sample.push((self.ego[i], self.robot[j]));
+            used.push((i, j));
+            self.enumerate::<M>(flat, k + 1, sample, used, at, target, best);
+            used.pop();
+            sample.pop();
+        }
+    }
+
+    /// A refitted map is only this hypothesis's if it still sends the gazed object onto it.
+    fn keeps_anchor(
+        &self,
+        map: &impl PlaneMap,
+        anchor: (PixelPoint, PixelPoint),
+        at: &[PixelPoint],
+    ) -> bool {
+        let p = map.apply(anchor.0);
+        let d2 = (p.u - anchor.1.u).powi(2) + (p.v - anchor.1.v).powi(2);
+        d2 < self.tol_px * self.tol_px && self.limits.admits(map, at)
+    }
+
     /// The context a map explains, one robot object per ego object and vice versa. A map that
     /// does not send the gazed object onto the hypothesis explains nothing.
-    fn score(&self, map: &Affine, target: usize) -> ContextFit {
+    fn score(&self, map: &impl PlaneMap, target: usize) -> ContextFit {
         let tol2 = self.tol_px * self.tol_px;
         let mut gains: Vec<(f32, usize, usize)> = Vec::new();
         for (i, js) in self.pool {
@@ -264,11 +439,65 @@ mod tests {
                 max_anisotropy: 4.0,
             },
         };
-        let right = transfer.fit(0, 0);
-        let wrong = transfer.fit(0, 1);
+        let right = transfer.fit::<Affine>(0, 0);
+        let wrong = transfer.fit::<Affine>(0, 1);
         assert_eq!(right.pairs.len(), 4, "{right:?}");
         assert!(right.pairs.contains(&(1, 1)) && right.pairs.contains(&(2, 2)));
         assert!(right.score > wrong.score + 0.3, "{right:?} vs {wrong:?}");
+        // An affine view is a homography too, and four context objects are enough to fix one.
+        let right = transfer.fit::<Homography>(0, 0);
+        let wrong = transfer.fit::<Homography>(0, 1);
+        assert_eq!(right.pairs.len(), 4, "{right:?}");
+        assert!(right.score > wrong.score + 0.3, "{right:?} vs {wrong:?}");
+    }
+
+    /// A perspective view of the ego layout: nearer rows larger, as from a camera looking down.
+    fn perspective(e: PixelPoint) -> PixelPoint {
+        let w = 1.0 + 0.002 * e.v;
+        p((600.0 - 2.0 * e.u) / w, (400.0 - 1.5 * e.v) / w)
+    }
+
+    #[test]
+    fn a_homography_recovers_a_perspective_view_exactly() {
+        let ego = [
+            p(100.0, 100.0),
+            p(220.0, 90.0),
+            p(240.0, 210.0),
+            p(90.0, 230.0),
+            p(160.0, 150.0),
+        ];
+        let pairs: Vec<_> = ego.iter().map(|&e| (e, perspective(e))).collect();
+        let h = Homography::fit(&pairs[..4]).unwrap();
+        let a = Affine::fit(&pairs[..4]).unwrap();
+        let err = |m: &dyn Fn(PixelPoint) -> PixelPoint| {
+            let (e, r) = pairs[4];
+            let q = m(e);
+            ((q.u - r.u).powi(2) + (q.v - r.v).powi(2)).sqrt()
+        };
+        assert!(err(&|e| h.apply(e)) < 0.01, "{}", err(&|e| h.apply(e)));
+        // The affine stand-in misses by pixels: what the homography is for.
+        assert!(err(&|e| a.apply(e)) > 2.0, "{}", err(&|e| a.apply(e)));
+        let limits = MapLimits {
+            scale: (0.5, 8.0),
+            max_anisotropy: 4.0,
+        };
+        assert!(limits.admits(&h, &ego));
+        // Least squares over more pairs than a sample still recovers it.
+        let all = Homography::fit(&pairs).unwrap();
+        assert!(err(&|e| all.apply(e)) < 0.01);
+    }
+
+    #[test]
+    fn collinear_pairs_fix_no_homography() {
+        let pairs: Vec<_> = (0..5)
+            .map(|k| p(10.0 * k as f32, 5.0 * k as f32))
+            .map(|e| (e, perspective(e)))
+            .collect();
+        assert!(Homography::fit(&pairs).is_none());
+        assert!(
+            Homography::fit(&pairs[..3]).is_none(),
+            "three pairs fix none"
+        );
     }
 
     #[test]
@@ -281,8 +510,8 @@ mod tests {
             scale: (0.1, 10.0),
             max_anisotropy: 10.0,
         };
-        assert!(!limits.admits(&map));
+        assert!(!limits.admits(&map, &ego));
         let turned: Vec<_> = ego.iter().map(|&e| (e, robot_of(e))).collect();
-        assert!(limits.admits(&Affine::fit(&turned).unwrap()));
+        assert!(limits.admits(&Affine::fit(&turned).unwrap(), &ego));
     }
 }
