@@ -28,6 +28,33 @@ pub(crate) struct EgoObject {
     colour: Vec<f32>,
 }
 
+impl EgoObject {
+    /// Several objects taken as one: masks united, descriptors averaged by area.
+    fn joined<'a>(parts: impl Iterator<Item = &'a EgoObject> + Clone) -> EgoObject {
+        let first = parts.clone().next().expect("at least one part");
+        let mask = Mask::from_fn(first.mask.width(), first.mask.height(), |x, y| {
+            parts.clone().any(|p| p.mask.get(x, y))
+        });
+        let total: f32 = parts.clone().map(|p| p.mask.area() as f32).sum();
+        let mean = |of: &dyn Fn(&EgoObject) -> &Vec<f32>| -> Vec<f32> {
+            let mut sum = vec![0f32; of(first).len()];
+            for p in parts.clone() {
+                let w = p.mask.area() as f32 / total.max(1.0);
+                for (s, v) in sum.iter_mut().zip(of(p)) {
+                    *s += w * v;
+                }
+            }
+            sum
+        };
+        EgoObject {
+            centroid: mask.centroid().unwrap_or(first.centroid),
+            feature: mean(&|p| &p.feature),
+            colour: mean(&|p| &p.colour),
+            mask,
+        }
+    }
+}
+
 /// The scene-matching decision.
 #[derive(Debug, Clone)]
 pub(crate) struct SceneMatch {
@@ -77,25 +104,32 @@ pub(crate) fn match_scene(
         return Err("no whole objects in the robot view".into());
     }
     let started = std::time::Instant::now();
-    let gazed = objects
-        .iter()
-        .position(|o| o.mask.contains_point(gaze))
-        .or_else(|| {
-            // The gaze may rest just off the object's outline.
-            let near = config.gaze_slack_px;
-            objects
-                .iter()
-                .enumerate()
-                .filter_map(|(i, o)| {
-                    let (x, y) = o.mask.nearest_inside(gaze)?;
-                    let d = ((x as f32 + 0.5 - gaze.u).powi(2) + (y as f32 + 0.5 - gaze.v).powi(2))
-                        .sqrt();
-                    (d <= near).then_some((i, d))
+    let mut objects = objects;
+    let gazed = match objects.iter().position(|o| o.mask.contains_point(gaze)) {
+        Some(i) => i,
+        None => {
+            // The gaze may rest just off an outline, or on a part too thin to be segmented
+            // (a hammer's neck, absorbed into the table between handle and head): the objects
+            // that close to it are taken together as the gazed one.
+            let near: Vec<usize> = (0..objects.len())
+                .filter(|&i| {
+                    objects[i].mask.nearest_inside(gaze).is_some_and(|(x, y)| {
+                        let d = (x as f32 + 0.5 - gaze.u).hypot(y as f32 + 0.5 - gaze.v);
+                        d <= config.gaze_slack_px
+                    })
                 })
-                .min_by(|a, b| a.1.total_cmp(&b.1))
-                .map(|(i, _)| i)
-        })
-        .ok_or_else(|| "no whole ego object at the gaze".to_string())?;
+                .collect();
+            match near.as_slice() {
+                [] => return Err("no whole ego object at the gaze".into()),
+                [one] => *one,
+                several => {
+                    let joined = EgoObject::joined(several.iter().map(|&i| &objects[i]));
+                    objects.push(joined);
+                    objects.len() - 1
+                }
+            }
+        }
+    };
     // The gaze patch was found at the ego's own scale: it pins the target only where the
     // object appears at about that scale (stereo-like views); across a large change of view a
     // uniform patch correlates anywhere.
@@ -587,4 +621,47 @@ fn describe_ego_objects(
         started.elapsed() - t_segment
     );
     Ok(objects)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn object(mask: Mask, feature: Vec<f32>) -> EgoObject {
+        EgoObject {
+            centroid: mask.centroid().unwrap(),
+            colour: feature.clone(),
+            feature,
+            mask,
+        }
+    }
+
+    #[test]
+    fn parts_either_side_of_a_thin_gap_join_into_one_object() {
+        // A handle (30 px) and a head (10 px) with a one-pixel gap where the neck was lost.
+        let handle = Mask::from_fn(40, 10, |x, y| x < 15 && y < 2);
+        let head = Mask::from_fn(40, 10, |x, y| x == 16 && y < 10);
+        let joined = EgoObject::joined(
+            [
+                object(handle.clone(), vec![1.0, 0.0]),
+                object(head.clone(), vec![0.0, 1.0]),
+            ]
+            .iter(),
+        );
+        assert_eq!(joined.mask.area(), handle.area() + head.area());
+        assert!(joined.mask.get(0, 0) && joined.mask.get(16, 9) && !joined.mask.get(15, 0));
+        // Descriptors weigh each part by its area: 30 : 10.
+        assert!(
+            (joined.feature[0] - 0.75).abs() < 1e-6,
+            "{:?}",
+            joined.feature
+        );
+        assert!(
+            (joined.colour[1] - 0.25).abs() < 1e-6,
+            "{:?}",
+            joined.colour
+        );
+        let c = joined.mask.centroid().unwrap();
+        assert!((joined.centroid.u - c.u).abs() < 1e-6);
+    }
 }
