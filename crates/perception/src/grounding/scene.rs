@@ -30,26 +30,24 @@ pub(crate) struct EgoObject {
 
 impl EgoObject {
     /// Several objects taken as one: masks united, descriptors averaged by area.
-    fn joined<'a>(parts: impl Iterator<Item = &'a EgoObject> + Clone) -> EgoObject {
-        let first = parts.clone().next().expect("at least one part");
+    fn joined(parts: &[&EgoObject]) -> EgoObject {
+        let first = parts[0];
         let mask = Mask::from_fn(first.mask.width(), first.mask.height(), |x, y| {
-            parts.clone().any(|p| p.mask.get(x, y))
+            parts.iter().any(|p| p.mask.get(x, y))
         });
-        let total: f32 = parts.clone().map(|p| p.mask.area() as f32).sum();
-        let mean = |of: &dyn Fn(&EgoObject) -> &Vec<f32>| -> Vec<f32> {
+        let total = parts.iter().map(|p| p.mask.area()).sum::<usize>().max(1) as f32;
+        let mean = |of: fn(&EgoObject) -> &[f32]| -> Vec<f32> {
             let mut sum = vec![0f32; of(first).len()];
-            for p in parts.clone() {
-                let w = p.mask.area() as f32 / total.max(1.0);
-                for (s, v) in sum.iter_mut().zip(of(p)) {
-                    *s += w * v;
-                }
+            for p in parts {
+                let w = p.mask.area() as f32 / total;
+                sum.iter_mut().zip(of(p)).for_each(|(s, v)| *s += w * v);
             }
             sum
         };
         EgoObject {
             centroid: mask.centroid().unwrap_or(first.centroid),
-            feature: mean(&|p| &p.feature),
-            colour: mean(&|p| &p.colour),
+            feature: mean(|p| &p.feature),
+            colour: mean(|p| &p.colour),
             mask,
         }
     }
@@ -91,7 +89,7 @@ fn orientation(a: PixelPoint, b: PixelPoint, c: PixelPoint) -> f32 {
 
 pub(crate) fn match_scene(
     g: &Grounder,
-    objects: Vec<EgoObject>,
+    mut objects: Vec<EgoObject>,
     gaze: PixelPoint,
     view: &RobotView,
     pin: &dyn Fn() -> Option<PixelPoint>,
@@ -104,7 +102,6 @@ pub(crate) fn match_scene(
         return Err("no whole objects in the robot view".into());
     }
     let started = std::time::Instant::now();
-    let mut objects = objects;
     let gazed = match objects.iter().position(|o| o.mask.contains_point(gaze)) {
         Some(i) => i,
         None => {
@@ -123,7 +120,8 @@ pub(crate) fn match_scene(
                 [] => return Err("no whole ego object at the gaze".into()),
                 [one] => *one,
                 several => {
-                    let joined = EgoObject::joined(several.iter().map(|&i| &objects[i]));
+                    let parts: Vec<&EgoObject> = several.iter().map(|&i| &objects[i]).collect();
+                    let joined = EgoObject::joined(&parts);
                     objects.push(joined);
                     objects.len() - 1
                 }
@@ -299,30 +297,18 @@ pub(crate) fn match_scene(
     };
     // Homography context where the scene has the objects to fix one (a minimal sample is the
     // hypothesis and three more); with fewer, every hypothesis is judged by affine maps.
+    let fit_each = |fit: &dyn Fn(usize) -> ContextFit| -> Vec<ContextFit> {
+        hypotheses.iter().map(|&t| fit(t)).collect()
+    };
+    let affine = || fit_each(&|t| transfer.fit::<Affine>(gazed, t));
     let mapped: Option<Vec<ContextFit>> = match config.context {
         _ if !g.config().layout.enabled => None,
         ContextModel::Orientation => None,
-        ContextModel::Transfer => Some(
-            hypotheses
-                .iter()
-                .map(|&t| transfer.fit::<Affine>(gazed, t))
-                .collect(),
-        ),
+        ContextModel::Transfer => Some(affine()),
         ContextModel::Homography => {
-            let fits: Vec<ContextFit> = hypotheses
-                .iter()
-                .map(|&t| transfer.fit::<Homography>(gazed, t))
-                .collect();
-            if fits.iter().any(|f| f.pairs.len() + 1 >= Homography::SAMPLE) {
-                Some(fits)
-            } else {
-                Some(
-                    hypotheses
-                        .iter()
-                        .map(|&t| transfer.fit::<Affine>(gazed, t))
-                        .collect(),
-                )
-            }
+            let fits = fit_each(&|t| transfer.fit::<Homography>(gazed, t));
+            let fixed = fits.iter().any(|f| f.pairs.len() + 1 >= Homography::SAMPLE);
+            Some(if fixed { fits } else { affine() })
         }
     };
     let mut scored: Vec<(usize, f32, usize)> = Vec::new();
@@ -641,13 +627,11 @@ mod tests {
         // A handle (30 px) and a head (10 px) with a one-pixel gap where the neck was lost.
         let handle = Mask::from_fn(40, 10, |x, y| x < 15 && y < 2);
         let head = Mask::from_fn(40, 10, |x, y| x == 16 && y < 10);
-        let joined = EgoObject::joined(
-            [
-                object(handle.clone(), vec![1.0, 0.0]),
-                object(head.clone(), vec![0.0, 1.0]),
-            ]
-            .iter(),
+        let (a, b) = (
+            object(handle.clone(), vec![1.0, 0.0]),
+            object(head.clone(), vec![0.0, 1.0]),
         );
+        let joined = EgoObject::joined(&[&a, &b]);
         assert_eq!(joined.mask.area(), handle.area() + head.area());
         assert!(joined.mask.get(0, 0) && joined.mask.get(16, 9) && !joined.mask.get(15, 0));
         // Descriptors weigh each part by its area: 30 : 10.

@@ -130,54 +130,23 @@ impl PlaneMap for Homography {
             let r = tr * nalgebra::Vector3::new(f64::from(r.u), f64::from(r.v), 1.0);
             (e[0], e[1], r[0], r[1])
         });
-        let hn = if pairs.len() == Self::SAMPLE {
-            // A minimal sample (the search's inner loop): with h₃₃ = 1 the eight constraints
-            // are a square system.
-            let mut a = nalgebra::SMatrix::<f64, 8, 8>::zeros();
-            let mut b = nalgebra::SVector::<f64, 8>::zeros();
-            for (k, (x, y, u, v)) in normalised.enumerate() {
-                let rows = [
-                    ([x, y, 1.0, 0.0, 0.0, 0.0, -u * x, -u * y], u),
-                    ([0.0, 0.0, 0.0, x, y, 1.0, -v * x, -v * y], v),
-                ];
-                for (r, (row, rhs)) in rows.into_iter().enumerate() {
-                    for (c, value) in row.into_iter().enumerate() {
-                        a[(2 * k + r, c)] = value;
-                    }
-                    b[2 * k + r] = rhs;
-                }
+        // Least squares with h₃₃ = 1: the normal equations of the 2n constraints, an 8×8
+        // system whatever the count (square and exact for a minimal sample).
+        let mut ata = nalgebra::SMatrix::<f64, 8, 8>::zeros();
+        let mut atb = nalgebra::SVector::<f64, 8>::zeros();
+        for (x, y, u, v) in normalised {
+            for (row, rhs) in [
+                ([x, y, 1.0, 0.0, 0.0, 0.0, -u * x, -u * y], u),
+                ([0.0, 0.0, 0.0, x, y, 1.0, -v * x, -v * y], v),
+            ] {
+                let a = nalgebra::SVector::<f64, 8>::from(row);
+                ata += a * a.transpose();
+                atb += a * rhs;
             }
-            let lu = a.lu();
-            // Three collinear points (or two coincident) leave the system singular.
-            let pivots = lu.u().diagonal().abs();
-            if pivots.min() <= 1e-9 * pivots.max().max(1e-12) {
-                return None;
-            }
-            let x = lu.solve(&b)?;
-            nalgebra::Matrix3::new(x[0], x[1], x[2], x[3], x[4], x[5], x[6], x[7], 1.0)
-        } else {
-            // Direct linear transform: the null vector of the stacked constraints, as the
-            // eigenvector of AᵀA with the smallest eigenvalue (AᵀA is 9×9 whatever the count).
-            let mut ata = nalgebra::SMatrix::<f64, 9, 9>::zeros();
-            for (x, y, u, v) in normalised {
-                for row in [
-                    [-x, -y, -1.0, 0.0, 0.0, 0.0, u * x, u * y, u],
-                    [0.0, 0.0, 0.0, -x, -y, -1.0, v * x, v * y, v],
-                ] {
-                    let a = nalgebra::SVector::<f64, 9>::from(row);
-                    ata += a * a.transpose();
-                }
-            }
-            let eigen = ata.symmetric_eigen();
-            let mut order: Vec<usize> = (0..9).collect();
-            order.sort_by(|&a, &b| eigen.eigenvalues[a].total_cmp(&eigen.eigenvalues[b]));
-            // A second (near-)null direction: the pairs do not fix one map (collinear points).
-            if eigen.eigenvalues[order[1]] <= 1e-9 * eigen.eigenvalues.max().max(1e-12) {
-                return None;
-            }
-            let v = eigen.eigenvectors.column(order[0]);
-            nalgebra::Matrix3::new(v[0], v[1], v[2], v[3], v[4], v[5], v[6], v[7], v[8])
-        };
+        }
+        // Collinear points (or coincident ones) leave it singular: no one map.
+        let x = ata.cholesky()?.solve(&atb);
+        let hn = nalgebra::Matrix3::new(x[0], x[1], x[2], x[3], x[4], x[5], x[6], x[7], 1.0);
         let h = tr.try_inverse()? * hn * te;
         // Sign fixed so the ego points map in front (positive w).
         let w = |p: PixelPoint| h[(2, 0)] * f64::from(p.u) + h[(2, 1)] * f64::from(p.v) + h[(2, 2)];
@@ -228,8 +197,13 @@ impl MapLimits {
             if det.is_nan() || det <= 0.0 {
                 return false;
             }
-            let s = nalgebra::Matrix2::new(a, b, c, d).singular_values();
-            let (big, small) = (s[0].max(s[1]), s[0].min(s[1]));
+            // The two stretches (singular values) s₁ ≥ s₂: s₁s₂ = det, s₁² + s₂² = ‖J‖².
+            let frobenius = a * a + b * b + c * c + d * d;
+            let root = (frobenius * frobenius - 4.0 * det * det).max(0.0).sqrt();
+            let (big, small) = (
+                ((frobenius + root) / 2.0).sqrt(),
+                ((frobenius - root) / 2.0).max(0.0).sqrt(),
+            );
             small > 0.0
                 && big / small <= self.max_anisotropy
                 && (self.scale.0..=self.scale.1).contains(&det.sqrt())
@@ -281,8 +255,15 @@ impl Transfer<'_> {
         at.extend(self.pool.iter().map(|(i, _)| self.ego[*i]));
         let mut best = ContextFit::default();
         let mut sample = vec![anchor];
-        let mut used: Vec<(usize, usize)> = Vec::new();
-        self.enumerate::<M>(&flat, 0, &mut sample, &mut used, &at, target, &mut best);
+        self.enumerate::<M>(
+            &flat,
+            0,
+            &mut sample,
+            &mut Vec::new(),
+            &at,
+            target,
+            &mut best,
+        );
         // Refit on everything the best map explains: a minimal sample carries all its noise.
         if best.pairs.len() >= M::SAMPLE {
             let mut pairs = vec![anchor];
