@@ -1,0 +1,34 @@
+//! gaze2act's gaze-conditioned vision-language-action policy (paper §3.4, App. A.4), on
+//! libtorch through `tch`. No dora here: the `operators/policy` node adapts it.
+//!
+//! - [`ActionHead`]: GR00T N1.5's flow-matching action head, with its parameter names, so an
+//!   N1.5 checkpoint's `action_head.*` tensors load ([`checkpoint::load`]); plus the gaze
+//!   branch (`*_gaze`, `gaze_encoder.*`), which starts as a no-op.
+//! - [`config`]: sizes (N1.5 by default, [`ActionHeadConfig::tiny`] for tests), flow matching,
+//!   the gaze branch's options.
+
+pub mod checkpoint;
+pub mod config;
+mod dit;
+pub mod gaze;
+mod head;
+mod layers;
+
+pub use config::{ActionHeadConfig, GazeConfig, GazeInit};
+pub use dit::GazeTokens;
+pub use gaze::GazeInput;
+pub use head::{ActionHead, Conditioning, PREFIX};
+pub use layers::Materialize;
+
+/// What can go wrong in the policy; each message names what to fix.
+#[derive(Debug, thiserror::Error)]
+pub enum PolicyError {
+    #[error("policy config: {0}")]
+    Config(String),
+    #[error("policy input: {0}")]
+    Shape(String),
+    #[error("checkpoint {path}: {reason}")]
+    Checkpoint { path: String, reason: String },
+    #[error("libtorch: {0}")]
+    Torch(#[from] tch::TchError),
+}
