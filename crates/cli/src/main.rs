@@ -17,6 +17,7 @@ mod bench_timing;
 mod bench_track;
 mod eval;
 mod ground_cmd;
+mod policy_cmd;
 mod recording_cmd;
 mod render_cmd;
 mod report_cmd;
@@ -49,6 +50,8 @@ enum Command {
     Segment(segment_cmd::SegmentArgs),
     /// Evaluate cross-view gaze grounding: make cases (sim suites, Middlebury stereo), score answers.
     Eval(eval::EvalArgs),
+    /// Inspect the gaze-conditioned policy (parameter counts per module).
+    Policy(policy_cmd::PolicyArgs),
 }
 
 fn main() -> std::process::ExitCode {
@@ -65,6 +68,7 @@ fn main() -> std::process::ExitCode {
         Command::Render(args) => render_cmd::run(args),
         Command::Segment(args) => segment_cmd::run(args),
         Command::Eval(args) => eval::run(args),
+        Command::Policy(args) => policy_cmd::run(args),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,

@@ -5,6 +5,25 @@ use serde::{Deserialize, Serialize};
 
 use crate::PolicyError;
 
+/// A policy config file (`configs/policy.yml`); every section and key is optional.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct PolicyConfig {
+    pub action_head: ActionHeadConfig,
+}
+
+impl PolicyConfig {
+    /// Reads and checks a YAML policy config.
+    pub fn from_yaml_file(path: &std::path::Path) -> Result<Self, PolicyError> {
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| PolicyError::Config(format!("reading {}: {e}", path.display())))?;
+        let config: Self = serde_yaml::from_str(&text)
+            .map_err(|e| PolicyError::Config(format!("{}: {e}", path.display())))?;
+        config.action_head.validate()?;
+        Ok(config)
+    }
+}
+
 /// The flow-matching action head (GR00T N1.5's `FlowmatchingActionHead`, plus the gaze branch).
 ///
 /// Every key is optional in YAML; the defaults are N1.5's except `action_horizon` (Gaze2Act
@@ -200,16 +219,6 @@ impl ActionHeadConfig {
             ));
         }
         Ok(())
-    }
-
-    /// Reads a YAML file of this struct (every key optional).
-    pub fn from_yaml_file(path: &std::path::Path) -> Result<Self, PolicyError> {
-        let text = std::fs::read_to_string(path)
-            .map_err(|e| PolicyError::Config(format!("reading {}: {e}", path.display())))?;
-        let config: Self = serde_yaml::from_str(&text)
-            .map_err(|e| PolicyError::Config(format!("{}: {e}", path.display())))?;
-        config.validate()?;
-        Ok(config)
     }
 }
 

@@ -14,7 +14,7 @@ pub mod gaze;
 mod head;
 mod layers;
 
-pub use config::{ActionHeadConfig, GazeConfig, GazeInit};
+pub use config::{ActionHeadConfig, GazeConfig, GazeInit, PolicyConfig};
 pub use dit::GazeTokens;
 pub use gaze::GazeInput;
 pub use head::{ActionHead, Conditioning, PREFIX};

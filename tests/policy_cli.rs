@@ -1,0 +1,60 @@
+//! `gaze2act policy info`: parameter counts of the shipped config and of the defaults, and a
+//! config error that names the key.
+
+use std::process::Command;
+
+use anyhow::{Context, Result, ensure};
+use gaze2act_dataflow_tests::{binary, repo_root};
+use serde_json::Value;
+
+fn policy_info(extra: &[&str]) -> Result<std::process::Output> {
+    Command::new(binary("gaze2act")?)
+        .args(["policy", "info"])
+        .args(extra)
+        .current_dir(repo_root())
+        .output()
+        .context("running gaze2act policy info")
+}
+
+#[test]
+fn info_counts_the_n1_5_head_and_its_gaze_branch() -> Result<()> {
+    for extra in [&[][..], &["--config", "configs/policy.yml"][..]] {
+        let out = policy_info(extra)?;
+        ensure!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let json: Value = serde_json::from_slice(&out.stdout)?;
+        let total = json["total"].as_i64().context("total")?;
+        let gaze = json["gaze_branch"].as_i64().context("gaze_branch")?;
+        let modules = json["parameters"].as_object().context("parameters")?;
+        let summed: i64 = modules.values().filter_map(Value::as_i64).sum();
+        ensure!(summed == total, "modules sum to {summed}, total {total}");
+        // GR00T N1.5's head is ~1.07 B; the gaze branch adds its K/V and output projections.
+        ensure!(
+            (1_060_000_000..1_080_000_000).contains(&(total - gaze)),
+            "{json}"
+        );
+        ensure!(
+            gaze > 0 && modules.contains_key("gaze_encoder.w_fuse"),
+            "{json}"
+        );
+    }
+    Ok(())
+}
+
+#[test]
+fn info_names_an_unknown_key() -> Result<()> {
+    let dir = tempfile::tempdir()?;
+    let path = dir.path().join("bad.yml");
+    std::fs::write(&path, "action_head:\n  action_horizn: 3\n")?;
+    let out = policy_info(&["--config", path.to_str().context("utf-8 path")?])?;
+    ensure!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    ensure!(
+        err.contains("action_horizn") && err.contains("action_horizon"),
+        "{err}"
+    );
+    Ok(())
+}
