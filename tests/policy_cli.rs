@@ -58,3 +58,37 @@ fn info_names_an_unknown_key() -> Result<()> {
     );
     Ok(())
 }
+
+#[test]
+fn bench_policy_prints_one_timing_line() -> Result<()> {
+    let out = Command::new(binary("gaze2act")?)
+        .args([
+            "bench", "policy", "--preset", "small", "--iters", "2", "--warmup", "0",
+        ])
+        .current_dir(repo_root())
+        .output()
+        .context("running gaze2act bench policy")?;
+    ensure!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let json: Value = serde_json::from_slice(&out.stdout)?;
+    ensure!(
+        json["stage"] == "policy" && json["size"] == "1x50" && json["iters"] == 2,
+        "{json}"
+    );
+    ensure!(
+        json["median_ms"].as_f64().is_some_and(|m| m > 0.0),
+        "{json}"
+    );
+    let bad = Command::new(binary("gaze2act")?)
+        .args(["bench", "policy", "--device", "cuda:7"])
+        .output()?;
+    let err = String::from_utf8_lossy(&bad.stderr);
+    ensure!(
+        !bad.status.success() && err.contains("CUDA devices"),
+        "{err}"
+    );
+    Ok(())
+}

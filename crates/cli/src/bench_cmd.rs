@@ -46,6 +46,12 @@ enum Bench {
     ///
     /// Example: gaze2act bench ground --size 640x480 --iters 20
     Ground(crate::bench_ground::GroundBenchArgs),
+    /// Time of one action chunk (4 flow-matching Euler steps, H = 50) of the policy's action
+    /// head on random conditioning; one JSON line on stdout (`{"stage":"policy","size":"BxH",..}`:
+    /// batch × horizon), the head's size and the machine on stderr.
+    ///
+    /// Example: gaze2act bench policy --preset small --iters 20
+    Policy(crate::bench_policy::PolicyBenchArgs),
 }
 
 pub fn run(args: BenchArgs) -> Result<()> {
@@ -53,6 +59,7 @@ pub fn run(args: BenchArgs) -> Result<()> {
         Bench::Render(args) => crate::bench_render::run(args),
         Bench::Track(args) => crate::bench_track::run(args),
         Bench::Ground(args) => crate::bench_ground::run(args),
+        Bench::Policy(args) => crate::bench_policy::run(args),
         Bench::Replay {
             frames,
             width,

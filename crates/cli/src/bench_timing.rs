@@ -55,8 +55,19 @@ impl StageTiming {
 }
 
 /// Times `iters` calls of `f` (after a few untimed ones), each on its own.
-pub fn time_stage(stage: &str, size: (u32, u32), iters: usize, mut f: impl FnMut()) -> StageTiming {
-    for _ in 0..WARMUP {
+pub fn time_stage(stage: &str, size: (u32, u32), iters: usize, f: impl FnMut()) -> StageTiming {
+    time_stage_warm(stage, size, iters, WARMUP, f)
+}
+
+/// [`time_stage`] with `warmup` untimed calls (fewer for stages that take seconds).
+pub fn time_stage_warm(
+    stage: &str,
+    size: (u32, u32),
+    iters: usize,
+    warmup: usize,
+    mut f: impl FnMut(),
+) -> StageTiming {
+    for _ in 0..warmup {
         f();
     }
     let samples = (0..iters.max(1))

@@ -12,6 +12,7 @@
 
 mod bench_cmd;
 mod bench_ground;
+mod bench_policy;
 mod bench_render;
 mod bench_timing;
 mod bench_track;

@@ -17,10 +17,59 @@ impl PolicyConfig {
     pub fn from_yaml_file(path: &std::path::Path) -> Result<Self, PolicyError> {
         let text = std::fs::read_to_string(path)
             .map_err(|e| PolicyError::Config(format!("reading {}: {e}", path.display())))?;
-        let config: Self = serde_yaml::from_str(&text)
-            .map_err(|e| PolicyError::Config(format!("{}: {e}", path.display())))?;
+        Self::from_yaml_str(&text)
+            .map_err(|e| PolicyError::Config(format!("{}: {e}", path.display())))
+    }
+
+    /// Parses a YAML policy config. `action_head.preset` (`n1_5`, the default, `small` or
+    /// `tiny`) picks the sizes the other `action_head` keys then override.
+    pub fn from_yaml_str(text: &str) -> Result<Self, PolicyError> {
+        let bad = |e: serde_yaml::Error| PolicyError::Config(e.to_string());
+        let mut root: serde_yaml::Value = serde_yaml::from_str(text).map_err(bad)?;
+        if root.is_null() {
+            root = serde_yaml::Value::Mapping(Default::default());
+        }
+        if let Some(head) = root.get_mut("action_head").and_then(|h| h.as_mapping_mut()) {
+            let preset = match head.remove("preset") {
+                None => ActionHeadConfig::n1_5(),
+                Some(p) => match p.as_str() {
+                    Some("n1_5") => ActionHeadConfig::n1_5(),
+                    Some("small") => ActionHeadConfig::small(),
+                    Some("tiny") => ActionHeadConfig::tiny(),
+                    _ => {
+                        return Err(PolicyError::Config(format!(
+                            "action_head.preset = {p:?}: use n1_5, small or tiny"
+                        )));
+                    }
+                },
+            };
+            let mut merged = serde_yaml::to_value(preset).map_err(bad)?;
+            merge(
+                &mut merged,
+                serde_yaml::Value::Mapping(std::mem::take(head)),
+            );
+            *head = merged.as_mapping().cloned().unwrap_or_default();
+        }
+        let config: Self = serde_yaml::from_value(root).map_err(bad)?;
         config.action_head.validate()?;
         Ok(config)
+    }
+}
+
+/// `over`'s keys replace `base`'s, mappings merged key by key.
+fn merge(base: &mut serde_yaml::Value, over: serde_yaml::Value) {
+    match (base, over) {
+        (serde_yaml::Value::Mapping(b), serde_yaml::Value::Mapping(o)) => {
+            for (k, v) in o {
+                match b.get_mut(&k) {
+                    Some(slot) => merge(slot, v),
+                    None => {
+                        b.insert(k, v);
+                    }
+                }
+            }
+        }
+        (slot, v) => *slot = v,
     }
 }
 
@@ -97,7 +146,39 @@ impl ActionHeadConfig {
         }
     }
 
-    /// The same structure (every parameter name) at toy sizes: for tests and CPU experiments.
+    /// The built-in small head for the simulated tasks: trains on a CPU, a 4-step chunk in
+    /// milliseconds there. Same structure and names, 128 wide.
+    pub fn small() -> Self {
+        Self {
+            max_num_embodiments: 4,
+            num_target_vision_tokens: 8,
+            hidden_size: 128,
+            input_embedding_dim: 128,
+            backbone_embedding_dim: 128,
+            category_init_std: 0.05,
+            dit: DitConfig {
+                num_layers: 6,
+                num_attention_heads: 4,
+                attention_head_dim: 32,
+                dropout: 0.1,
+                norm_eps: 1e-5,
+            },
+            vl_self_attention: TransformerConfig {
+                num_layers: 2,
+                num_attention_heads: 4,
+                attention_head_dim: 32,
+                dropout: 0.1,
+            },
+            gaze: GazeConfig {
+                object_feature_dim: 128,
+                token_dim: 128,
+                ..GazeConfig::default()
+            },
+            ..Self::n1_5()
+        }
+    }
+
+    /// The same structure (every parameter name) at toy sizes: for tests.
     pub fn tiny() -> Self {
         Self {
             action_dim: 8,
@@ -347,6 +428,7 @@ mod tests {
     #[test]
     fn presets_are_valid_and_yaml_keys_are_checked() {
         ActionHeadConfig::n1_5().validate().unwrap();
+        ActionHeadConfig::small().validate().unwrap();
         ActionHeadConfig::tiny().validate().unwrap();
         let mut c = ActionHeadConfig::tiny();
         c.dit.attention_head_dim = 5;
@@ -356,5 +438,26 @@ mod tests {
         assert!(err.to_string().contains("action_horizn"), "{err}");
         let c: ActionHeadConfig = serde_yaml::from_str("action_horizon: 16").unwrap();
         assert_eq!((c.action_horizon, c.hidden_size), (16, 1024));
+        let p = PolicyConfig::from_yaml_str(
+            "action_head: { preset: small, action_horizon: 20, dit: { num_layers: 2 } }",
+        )
+        .unwrap();
+        let want = ActionHeadConfig {
+            action_horizon: 20,
+            dit: DitConfig {
+                num_layers: 2,
+                ..ActionHeadConfig::small().dit
+            },
+            ..ActionHeadConfig::small()
+        };
+        assert_eq!(p.action_head, want);
+        let err = PolicyConfig::from_yaml_str("action_head: { preset: huge }").unwrap_err();
+        assert!(err.to_string().contains("n1_5, small or tiny"), "{err}");
+        let err = PolicyConfig::from_yaml_str("action_head: { dit: { layers: 2 } }").unwrap_err();
+        assert!(err.to_string().contains("layers"), "{err}");
+        assert_eq!(
+            PolicyConfig::from_yaml_str("").unwrap(),
+            PolicyConfig::default()
+        );
     }
 }

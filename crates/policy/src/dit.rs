@@ -1,10 +1,10 @@
 //! The diffusion transformer (`action_head.model`): GR00T N1.5's interleaved DiT, plus the gaze
 //! branch's second attention in every cross-attention block.
 
-use tch::Tensor;
+use tch::{Kind, Tensor};
 
 use crate::config::{ActionHeadConfig, GazeInit};
-use crate::layers::{Attention, FeedForward, Init, Linear, Params, sinusoids};
+use crate::layers::{Attention, FeedForward, Init, Linear, Params, attend, sinusoids, split_heads};
 
 /// The gaze tokens a DiT pass reads: B × S × token_dim, and which are real (B × S; a slot with
 /// no target is padding).
@@ -38,30 +38,40 @@ impl GazeAttention {
         }
     }
 
-    /// `Attn(Q, K_g, V_g)` projected out; zero for a sample with no real gaze token.
-    fn forward(&self, heads: i64, queries: &Tensor, gaze: &GazeTokens) -> Tensor {
-        let k = crate::layers::split_heads(&self.to_k_gaze.forward(&gaze.tokens), heads);
-        let v = crate::layers::split_heads(&self.to_v_gaze.forward(&gaze.tokens), heads);
-        let valid = gaze.valid.to_kind(tch::Kind::Bool);
+    /// The gaze keys and values, and which samples have any real gaze token.
+    fn context(&self, heads: i64, gaze: &GazeTokens) -> GazeContext {
+        let k = split_heads(&self.to_k_gaze.forward(&gaze.tokens), heads);
+        let v = split_heads(&self.to_v_gaze.forward(&gaze.tokens), heads);
+        let valid = gaze.valid.to_kind(Kind::Bool);
+        let any = valid.any_dim(1, true);
         // A sample whose every slot is padding attends to them anyway (softmax needs one key)
         // and its result is then zeroed.
-        let any = valid.any_dim(1, true);
-        let mask = valid
-            .logical_or(&any.logical_not())
-            .unsqueeze(1)
-            .unsqueeze(1);
-        let attended = crate::layers::merge_heads(&Tensor::scaled_dot_product_attention(
-            queries,
-            &k,
-            &v,
-            Some(mask),
-            0.0,
-            false,
-            None,
-            false,
-        ));
-        self.to_out_gaze.forward(&attended) * any.unsqueeze(-1).to_kind(attended.kind())
+        let mask = valid.logical_or(&any.logical_not());
+        GazeContext { k, v, mask, any }
     }
+
+    /// `Attn(Q, K_g, V_g)` projected out; zero for a sample with no real gaze token.
+    fn forward(&self, queries: &Tensor, gaze: &GazeContext) -> Tensor {
+        let attended = attend(queries, &gaze.k, &gaze.v, Some(&gaze.mask));
+        self.to_out_gaze.forward(&attended) * gaze.any.unsqueeze(-1).to_kind(attended.kind())
+    }
+}
+
+/// A gaze attention's keys and values, fixed for every denoising step of a chunk.
+struct GazeContext {
+    k: Tensor,
+    v: Tensor,
+    /// B × S: which keys to attend to.
+    mask: Tensor,
+    /// B × 1: whether the sample has a real gaze token.
+    any: Tensor,
+}
+
+/// What a block reads besides its own tokens, computed once per chunk: the backbone tokens'
+/// keys and values (cross-attention blocks) and the gaze keys and values.
+pub(crate) struct BlockContext {
+    vl: Option<(Tensor, Tensor)>,
+    gaze: Option<GazeContext>,
 }
 
 /// `transformer_blocks.{i}`: `x += attn1(AdaLN(x, temb), source)` (+ the gaze attention), then
@@ -107,13 +117,22 @@ impl DitBlock {
         }
     }
 
+    fn context(&self, vl: &Tensor, gaze: Option<&GazeTokens>) -> BlockContext {
+        BlockContext {
+            vl: self.cross.then(|| self.attn1.keys_values(vl)),
+            gaze: match (&self.gaze, gaze) {
+                (Some(branch), Some(g)) => Some(branch.context(self.attn1.heads, g)),
+                _ => None,
+            },
+        }
+    }
+
     fn forward(
         &self,
         xs: &Tensor,
         temb: &Tensor,
-        vl: &Tensor,
+        context: &BlockContext,
         vl_mask: Option<&Tensor>,
-        gaze: Option<&GazeTokens>,
         train: bool,
     ) -> Tensor {
         let mods = self.ada_linear.forward(&temb.silu()).chunk(2, 1);
@@ -122,15 +141,13 @@ impl DitBlock {
             * (scale + 1.0)
             + shift;
         let queries = self.attn1.queries(&normed);
-        let mut out = if self.cross {
-            self.attn1
-                .project_out(&self.attn1.attend(&queries, vl, vl_mask))
-        } else {
-            self.attn1
-                .project_out(&self.attn1.attend(&queries, &normed, None))
+        let attended = match &context.vl {
+            Some((k, v)) => attend(&queries, k, v, vl_mask),
+            None => self.attn1.attend(&queries, &normed, None),
         };
-        if let (Some(branch), Some(gaze)) = (&self.gaze, gaze) {
-            out += branch.forward(self.attn1.heads, &queries, gaze);
+        let mut out = self.attn1.project_out(&attended);
+        if let (Some(branch), Some(gaze)) = (&self.gaze, &context.gaze) {
+            out += branch.forward(&queries, gaze);
         }
         let xs = xs + out.dropout(self.dropout, train);
         let normed = xs.layer_norm([self.dim], None::<Tensor>, None::<Tensor>, self.eps, true);
@@ -169,22 +186,27 @@ impl Dit {
         }
     }
 
-    /// `xs`: B × T × inner tokens, `buckets`: B time buckets (int64), `vl`: B × N × backbone
-    /// tokens. Returns B × T × hidden_size.
+    /// Per block, the keys and values of the backbone tokens (`vl`: B × N × backbone) and the
+    /// gaze tokens: the same for every denoising step of a chunk.
+    pub fn contexts(&self, vl: &Tensor, gaze: Option<&GazeTokens>) -> Vec<BlockContext> {
+        self.blocks.iter().map(|b| b.context(vl, gaze)).collect()
+    }
+
+    /// `xs`: B × T × inner tokens, `buckets`: B time buckets (int64), `contexts` from
+    /// [`Self::contexts`]. Returns B × T × hidden_size.
     pub fn forward(
         &self,
         xs: &Tensor,
         buckets: &Tensor,
-        vl: &Tensor,
+        contexts: &[BlockContext],
         vl_mask: Option<&Tensor>,
-        gaze: Option<&GazeTokens>,
         train: bool,
     ) -> Tensor {
         let code = sinusoids(buckets, TIME_CHANNELS, 1.0, true).to_kind(xs.kind());
         let temb = self.linear_2.forward(&self.linear_1.forward(&code).silu());
         let mut h = xs.shallow_clone();
-        for block in &self.blocks {
-            h = block.forward(&h, &temb, vl, vl_mask, gaze, train);
+        for (block, context) in self.blocks.iter().zip(contexts) {
+            h = block.forward(&h, &temb, context, vl_mask, train);
         }
         // GR00T's output modulation splits (shift, scale), the reverse of the blocks' AdaLN.
         let mods = self.proj_out_1.forward(&temb.silu()).chunk(2, 1);

@@ -66,11 +66,13 @@ impl ActionEncoder {
 
 /// What every denoising pass of one batch shares.
 struct Prepared {
-    /// Backbone tokens after `vlln` and the VL self-attention.
-    vl: Tensor,
+    /// Per DiT block, the keys and values of the backbone tokens (after `vlln` and the VL
+    /// self-attention) and of the gaze tokens.
+    contexts: Vec<crate::dit::BlockContext>,
     /// The state token (B × 1 × input_embedding_dim).
     state: Tensor,
-    gaze: Option<crate::dit::GazeTokens>,
+    /// The backbone tokens' mask, on the head's device.
+    vl_mask: Option<Tensor>,
 }
 
 /// The action head and the variables it lives in.
@@ -245,7 +247,11 @@ impl ActionHead {
         buckets: &Tensor,
         train: bool,
     ) -> Tensor {
-        let Prepared { vl, state, gaze } = prepared;
+        let Prepared {
+            contexts,
+            state,
+            vl_mask,
+        } = prepared;
         let (batch, horizon, _) = noisy.size3().expect("B × H × action_dim");
         let embodiment = c.embodiment.to_device(self.device());
         let mut actions = self.action_encoder.forward(noisy, buckets, &embodiment);
@@ -259,14 +265,9 @@ impl ActionHead {
             false,
         );
         let tokens = Tensor::cat(&[state.shallow_clone(), future, actions], 1);
-        let out = self.model.forward(
-            &tokens,
-            buckets,
-            vl,
-            c.vl_mask.as_ref(),
-            gaze.as_ref(),
-            train,
-        );
+        let out = self
+            .model
+            .forward(&tokens, buckets, contexts, vl_mask.as_ref(), train);
         let decoded = self.action_decoder.forward(&out, &embodiment);
         let t = decoded.size()[1];
         decoded.narrow(1, t - horizon, horizon)
@@ -292,7 +293,12 @@ impl ActionHead {
             (Some(encoder), Some(input)) => Some(encoder.forward(input, batch, kind)?),
             _ => None,
         };
-        Ok(Prepared { vl, state, gaze })
+        let contexts = self.model.contexts(&vl, gaze.as_ref());
+        Ok(Prepared {
+            contexts,
+            state,
+            vl_mask: mask,
+        })
     }
 
     /// The flow-matching loss on a batch of action chunks (B × H × action_dim), with `mask`

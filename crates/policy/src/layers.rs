@@ -227,6 +227,15 @@ pub(crate) fn merge_heads(xs: &Tensor) -> Tensor {
     xs.transpose(1, 2).reshape([b, t, h * d])
 }
 
+/// Scaled dot-product attention of split-head `queries` to keys `k` and values `v`, heads
+/// merged again; `mask` (B × S, true = attend) hides keys.
+pub(crate) fn attend(queries: &Tensor, k: &Tensor, v: &Tensor, mask: Option<&Tensor>) -> Tensor {
+    let mask = mask.map(|m| m.to_kind(Kind::Bool).unsqueeze(1).unsqueeze(1));
+    merge_heads(&Tensor::scaled_dot_product_attention(
+        queries, k, v, mask, 0.0, false, None, false,
+    ))
+}
+
 /// diffusers' `Attention`: `to_q`, `to_k`, `to_v` (with bias) and `to_out.0`; keys and values
 /// come from `kv_dim`-wide tokens (the backbone's for cross-attention, the block's own for
 /// self-attention).
@@ -256,15 +265,19 @@ impl Attention {
         split_heads(&self.to_q.forward(xs), self.heads)
     }
 
+    /// Keys and values (split into heads) of `source` tokens.
+    pub fn keys_values(&self, source: &Tensor) -> (Tensor, Tensor) {
+        (
+            split_heads(&self.to_k.forward(source), self.heads),
+            split_heads(&self.to_v.forward(source), self.heads),
+        )
+    }
+
     /// Attention of `queries` (from [`Self::queries`]) to `source`, before the output
     /// projection; `mask` (B × S, true = attend) hides padding.
     pub fn attend(&self, queries: &Tensor, source: &Tensor, mask: Option<&Tensor>) -> Tensor {
-        let k = split_heads(&self.to_k.forward(source), self.heads);
-        let v = split_heads(&self.to_v.forward(source), self.heads);
-        let mask = mask.map(|m| m.to_kind(Kind::Bool).unsqueeze(1).unsqueeze(1));
-        merge_heads(&Tensor::scaled_dot_product_attention(
-            queries, &k, &v, mask, 0.0, false, None, false,
-        ))
+        let (k, v) = self.keys_values(source);
+        attend(queries, &k, &v, mask)
     }
 
     pub fn project_out(&self, xs: &Tensor) -> Tensor {
