@@ -8,10 +8,12 @@
 //! - [`g1`]: the Unitree G1 observation (`video.rs_view`, `state.{left,right}_{arm,hand}`,
 //!   `annotation.human.task_description`) and the reply's `action.<group>` arrays as an
 //!   [`gaze2act_messages::ActionChunk`].
+//! - [`peer`]: a stand-in server written from the protocol, for tests and dry runs.
 
 pub mod client;
 pub mod codec;
 pub mod g1;
+pub mod peer;
 
 pub use client::{ClientConfig, GrootClient};
 pub use codec::{Array, Value};

@@ -1,6 +1,6 @@
-//! The client against a protocol peer written from the server's spec: a ZMQ REP socket that
-//! decodes msgpack requests, checks the G1 observation, and answers like GR00T's
-//! `BaseInferenceServer` (`ping`, `get_modality_config`, `get_action`, `{"error": …}`).
+//! The client against the protocol peer (`peer`, written from the server's spec): ping, the
+//! modality config, a G1 get_action round trip, server errors, the API token, a server that is
+//! down or slower than the timeout.
 
 // The peer and helpers below are test code too (clippy allows unwrap only inside #[test] fns).
 #![allow(clippy::unwrap_used)]
@@ -8,11 +8,11 @@
 use std::net::TcpListener;
 use std::time::{Duration, Instant};
 
-use gaze2act_groot_client::codec::{self, Array, Value, get};
+use gaze2act_groot_client::codec::{self, Array, get};
 use gaze2act_groot_client::g1::{self, ChunkInfo};
+use gaze2act_groot_client::peer::{self, PeerConfig};
 use gaze2act_groot_client::{ClientConfig, GrootClient, GrootError};
 use gaze2act_messages::{Image, JointLayout, RobotState};
-use zeromq::{Socket, SocketRecv, SocketSend};
 
 const HORIZON: usize = 16;
 
@@ -23,116 +23,21 @@ fn free_port() -> u16 {
         .expect("a free port")
 }
 
-/// What the peer answers to one decoded request.
-fn answer(request: &Value, token: Option<&str>, delay: Duration) -> Value {
-    if let Some(want) = token
-        && get(request, "api_token").and_then(Value::as_str) != Some(want)
-    {
-        return codec::map(vec![("error", "Unauthorized: Invalid API token".into())]);
-    }
-    let endpoint = get(request, "endpoint")
-        .and_then(Value::as_str)
-        .unwrap_or("get_action");
-    match endpoint {
-        "ping" => codec::map(vec![
-            ("status", "ok".into()),
-            ("message", "Server is running".into()),
-        ]),
-        "get_modality_config" => codec::map(vec![(
-            "video",
-            codec::map(vec![(
-                "modality_keys",
-                Value::Array(vec![g1::VIDEO_KEY.into()]),
-            )]),
-        )]),
-        "get_action" => {
-            std::thread::sleep(delay);
-            match get_action(get(request, "data").unwrap_or(&Value::Nil)) {
-                Ok(v) => v,
-                Err(e) => codec::map(vec![("error", e.into())]),
-            }
-        }
-        other => codec::map(vec![("error", format!("Unknown endpoint: {other}").into())]),
-    }
-}
-
-/// Checks the observation as the G1 config wants it and answers each group's state plus
-/// 0.01 per step, so the test can tell groups and steps apart.
-fn get_action(data: &Value) -> Result<Value, String> {
-    let array = |key: &str| -> Result<Array, String> {
-        Array::from_value(get(data, key).ok_or(format!("missing {key}"))?)
-            .ok_or(format!("{key} is not an array"))?
-            .map_err(|e| e.to_string())
-    };
-    let video = array(g1::VIDEO_KEY)?;
-    if !matches!(video, Array::U8(_)) || video.shape() != [1, 4, 6, 3] {
-        return Err(format!("video shape {:?}", video.shape()));
-    }
-    let task = get(data, g1::TASK_KEY)
-        .and_then(Value::as_array)
-        .ok_or("no task")?;
-    if task.first().and_then(Value::as_str) != Some("pick up the gazed cup") {
-        return Err(format!("task {task:?}"));
-    }
-    let mut reply = Vec::new();
-    for group in ["left_arm", "right_arm", "left_hand", "right_hand"] {
-        let state = array(&format!("state.{group}"))?;
-        if state.shape() != [1, 7] {
-            return Err(format!("state.{group} shape {:?}", state.shape()));
-        }
-        let s = state.to_f32();
-        let values: Vec<f32> = (0..HORIZON)
-            .flat_map(|t| s.iter().map(move |v| v + 0.01 * t as f32))
-            .collect();
-        let action = Array::f32(&[HORIZON, 7], values).map_err(|e| e.to_string())?;
-        reply.push((
-            format!("action.{group}"),
-            action.to_value().map_err(|e| e.to_string())?,
-        ));
-    }
-    Ok(Value::Map(
-        reply
-            .into_iter()
-            .map(|(k, v)| (Value::from(k), v))
-            .collect(),
-    ))
-}
-
-/// Serves `requests` requests on `port`, then stops.
+/// Serves `requests` requests on `port` in a thread.
 fn serve(
     port: u16,
     requests: usize,
     token: Option<&'static str>,
     delay: Duration,
 ) -> std::thread::JoinHandle<()> {
+    let mut config = PeerConfig::g1(format!("tcp://127.0.0.1:{port}"));
+    config.requests = Some(requests);
+    config.api_token = token.map(str::to_owned);
+    config.delay = delay;
+    config.horizon = HORIZON;
     let (ready_tx, ready_rx) = std::sync::mpsc::channel();
     let handle = std::thread::spawn(move || {
-        let rt = tokio::runtime::Builder::new_current_thread()
-            .enable_all()
-            .build()
-            .unwrap();
-        rt.block_on(async move {
-            let mut socket = zeromq::RepSocket::new();
-            socket
-                .bind(&format!("tcp://127.0.0.1:{port}"))
-                .await
-                .unwrap();
-            ready_tx.send(()).unwrap();
-            for _ in 0..requests {
-                let Ok(message) = socket.recv().await else {
-                    return;
-                };
-                let bytes: Vec<u8> = message.into_vec().concat();
-                let reply = match codec::from_bytes(&bytes) {
-                    Ok(request) => answer(&request, token, delay),
-                    Err(e) => codec::map(vec![("error", e.to_string().into())]),
-                };
-                let out = codec::to_bytes(&reply).unwrap();
-                if socket.send(zeromq::ZmqMessage::from(out)).await.is_err() {
-                    return;
-                }
-            }
-        });
+        peer::serve(&config, || ready_tx.send(()).unwrap()).unwrap();
     });
     ready_rx
         .recv_timeout(Duration::from_secs(5))
@@ -238,13 +143,15 @@ fn a_down_or_slow_server_times_out_and_the_client_recovers() {
 
     // A server slower than the timeout: timeout; once it answers in time, the same client
     // works again on a fresh socket.
-    let peer = serve(port, 2, None, Duration::from_millis(800));
+    // It serves the first try and the retry (both too slow), then the ping.
+    let peer = serve(port, 3, None, Duration::from_millis(800));
     let state = g1_state();
     let layout = JointLayout::g1_arms_and_hands();
     let obs = g1::observation(&frame(), &state, &layout, "pick up the gazed cup").unwrap();
     let err = c.get_action(obs).unwrap_err();
     assert!(matches!(err, GrootError::Timeout { .. }), "{err}");
-    std::thread::sleep(Duration::from_millis(900));
+    // The server is busy with the two slow requests until ~1.6 s in.
+    std::thread::sleep(Duration::from_millis(1200));
     assert!(g1::ping_ok(&c.ping().unwrap()));
     peer.join().unwrap();
 }
