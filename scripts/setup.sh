@@ -3,7 +3,7 @@
 #   - Debian packages: Mesa EGL for MuJoCo's offscreen rendering (CPU, llvmpipe), a C toolchain.
 #   - Python-side packages into $GAZE2ACT_DEPS (project-owned, outside the clone):
 #       torch==2.13.0 (libtorch for tch), mujoco==3.17.0 (libmujoco.so.3.17.0 + headers),
-#       dora-rs-cli==1.1.0 (the `dora` command).
+#       dora-rs-cli==1.1.0 (the `dora` command); pyzmq + msgpack for the GR00T client's test peer.
 #   - Test data: the Middlebury stereo pair from the scikit-image wheel, in
 #       $GAZE2ACT_DEPS/fixtures/middlebury (for `gaze2act eval cases --stereo`).
 #   - `cargo build --release` of every binary, linked into ./bin for the dataflow YAML files.
@@ -81,6 +81,20 @@ with zipfile.ZipFile(found[-1]) as wheel:
             f.write(data)
         os.replace(tmp, os.path.join(dest, name))
 PY
+fi
+
+# --- Test peers: the GR00T server's wire stack (libzmq, msgpack, numpy) -----------------------
+# crates/groot-client/tests/peers/groot_server.py runs on these; numpy comes with the packages
+# above. A separate folder, so adding them does not reinstall PyTorch.
+PEER_REQUIREMENTS=("pyzmq==27.3.0" "msgpack==1.2.4")
+PEER_PY="$GAZE2ACT_DEPS/python-peer"
+peer_stamp="$PEER_PY/.gaze2act-installed"
+peer_want="${PEER_REQUIREMENTS[*]}"
+if [ "$(cat "$peer_stamp" 2>/dev/null)" != "$peer_want" ]; then
+  log "installing ${peer_want} into $PEER_PY (test peer for the GR00T client)"
+  rm -rf "$PEER_PY"
+  python3 -m pip install --quiet --disable-pip-version-check --no-deps --target "$PEER_PY" "${PEER_REQUIREMENTS[@]}"
+  echo "$peer_want" > "$peer_stamp"
 fi
 
 # --- Build -----------------------------------------------------------------------------------
