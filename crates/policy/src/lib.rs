@@ -6,13 +6,18 @@
 //!   branch (`*_gaze`, `gaze_encoder.*`), which starts as a no-op.
 //! - [`config`]: sizes (N1.5 by default, [`ActionHeadConfig::tiny`] for tests), flow matching,
 //!   the gaze branch's options.
+//! - [`backbone`]: VL tokens from the prompted frame and the instruction (a user's TorchScript
+//!   export, or the built-in small encoder); [`object`]: the gaze branch's crop feature.
 
+pub mod backbone;
 pub mod checkpoint;
 pub mod config;
+mod conv;
 mod dit;
 pub mod gaze;
 mod head;
 mod layers;
+pub mod object;
 
 pub use config::{ActionHeadConfig, GazeConfig, GazeInit, PolicyConfig};
 pub use dit::GazeTokens;
