@@ -9,3 +9,10 @@ action_head:
     tokens_per_target: 1     # the paper's form; > 1 lets to_k_gaze learn (see config.rs)
     null_token: false
     output_init: zero        # zero: starts exactly as the vanilla head; random: ablation
+train:
+  # AdamW β (0.95, 0.999), weight decay 1e-5; lr 1e-4 with 5% warm-up then cosine (GR00T's recipe).
+  steps: 10000
+  lr: 1.0e-4
+  warmup_frac: 0.05
+  freeze: []                 # name prefixes under action_head., e.g. [vl_self_attention]
+  checkpoint_every: 1000

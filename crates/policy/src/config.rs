@@ -10,6 +10,8 @@ use crate::PolicyError;
 #[serde(default, deny_unknown_fields)]
 pub struct PolicyConfig {
     pub action_head: ActionHeadConfig,
+    /// How `gaze2act train` trains it.
+    pub train: crate::train::TrainConfig,
 }
 
 impl PolicyConfig {
@@ -17,8 +19,10 @@ impl PolicyConfig {
     pub fn from_yaml_file(path: &std::path::Path) -> Result<Self, PolicyError> {
         let text = std::fs::read_to_string(path)
             .map_err(|e| PolicyError::Config(format!("reading {}: {e}", path.display())))?;
-        Self::from_yaml_str(&text)
-            .map_err(|e| PolicyError::Config(format!("{}: {e}", path.display())))
+        Self::from_yaml_str(&text).map_err(|e| match e {
+            PolicyError::Config(why) => PolicyError::Config(format!("{}: {why}", path.display())),
+            other => other,
+        })
     }
 
     /// Parses a YAML policy config. `action_head.preset` (`n1_5`, the default, `small` or

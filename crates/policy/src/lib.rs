@@ -18,6 +18,7 @@ pub mod gaze;
 mod head;
 mod layers;
 pub mod object;
+pub mod train;
 
 pub use config::{ActionHeadConfig, GazeConfig, GazeInit, PolicyConfig};
 pub use dit::GazeTokens;

@@ -1,35 +1,14 @@
 //! The action head: GR00T N1.5's names and size, checkpoint round trips, the gaze branch's
-//! zero start and its gradients, and that training fits a small dataset.
+//! zero start and its gradients, and named errors for bad input (training: `train.rs`).
 
 // The helpers below are test code too (clippy allows unwrap only inside #[test] functions).
 #![allow(clippy::unwrap_used)]
 
-use gaze2act_policy::{
-    ActionHead, ActionHeadConfig, Conditioning, GazeInput, Materialize, checkpoint,
-};
-use tch::{Device, Kind, Tensor, nn::OptimizerConfig};
+mod common;
 
-fn conditioning(config: &ActionHeadConfig, batch: i64, seed: i64) -> Conditioning {
-    tch::manual_seed(seed);
-    let g = &config.gaze;
-    Conditioning {
-        vl_tokens: Tensor::randn(
-            [batch, 5, config.backbone_embedding_dim],
-            (Kind::Float, Device::Cpu),
-        ),
-        vl_mask: None,
-        state: Tensor::randn([batch, config.max_state_dim], (Kind::Float, Device::Cpu)),
-        embodiment: Tensor::zeros([batch], (Kind::Int64, Device::Cpu)),
-        gaze: Some(GazeInput {
-            points: Tensor::rand([batch, 2, 2], (Kind::Float, Device::Cpu)),
-            object_features: Tensor::randn(
-                [batch, 2, g.object_feature_dim],
-                (Kind::Float, Device::Cpu),
-            ),
-            valid: Tensor::from_slice(&[true, false]).repeat([batch, 1]),
-        }),
-    }
-}
+use common::conditioning;
+use gaze2act_policy::{ActionHead, ActionHeadConfig, Conditioning, Materialize, checkpoint};
+use tch::{Device, Kind, Tensor, nn::OptimizerConfig};
 
 fn max_abs_diff(a: &Tensor, b: &Tensor) -> f64 {
     f64::try_from((a - b).abs().max()).unwrap()
@@ -245,58 +224,6 @@ fn gaze_branch_learns_after_one_step_and_single_tokens_starve_the_key() {
             "tokens {tokens}: to_k_gaze gradient {key}"
         );
     }
-}
-
-#[test]
-fn training_fits_a_small_dataset() {
-    let config = ActionHeadConfig::tiny();
-    tch::manual_seed(5);
-    let head = ActionHead::new(config.clone(), Device::Cpu).unwrap();
-    let lr = 2e-3;
-    let mut opt = tch::nn::AdamW::default()
-        .build(head.var_store(), lr)
-        .unwrap();
-    // Four demonstrations, smooth trajectories set by the state, eight copies of each per batch.
-    let c = conditioning(&config, 4, 40);
-    let copies = 8;
-    let c = Conditioning {
-        vl_tokens: c.vl_tokens.repeat([copies, 1, 1]),
-        vl_mask: None,
-        state: c.state.repeat([copies, 1]),
-        embodiment: c.embodiment.repeat([copies]),
-        gaze: c.gaze.map(|g| GazeInput {
-            points: g.points.repeat([copies, 1, 1]),
-            object_features: g.object_features.repeat([copies, 1, 1]),
-            valid: g.valid.repeat([copies, 1]),
-        }),
-    };
-    let steps = Tensor::linspace(0.0, 1.0, config.action_horizon, (Kind::Float, Device::Cpu));
-    let phase = c.state.narrow(1, 0, config.action_dim).unsqueeze(1);
-    let actions = (steps.view([1, -1, 1]) * 3.0 + phase).sin();
-    let mask = Tensor::ones_like(&actions);
-    let _ = mask.narrow(2, config.action_dim - 2, 2).fill_(0.0); // two padded channels
-    let mean_loss = |head: &ActionHead| -> f64 {
-        tch::manual_seed(50);
-        let l: f64 = (0..16)
-            .map(|_| f64::try_from(head.loss(&c, &actions, &mask, false).unwrap()).unwrap())
-            .sum();
-        l / 16.0
-    };
-    let start = mean_loss(&head);
-    let n = 600;
-    for i in 0..n {
-        opt.set_lr(lr * 0.5 * (1.0 + (std::f64::consts::PI * i as f64 / n as f64).cos()));
-        opt.zero_grad();
-        head.loss(&c, &actions, &mask, true).unwrap().backward();
-        opt.step();
-    }
-    let end = mean_loss(&head);
-    eprintln!("flow-matching loss {start:.4} -> {end:.4}");
-    assert!(start / end >= 10.0, "{start} -> {end}");
-    // And sampling reproduces the demonstrations.
-    let sampled = head.sample(&c, None).unwrap();
-    let err = f64::try_from(((sampled - &actions) * &mask).abs().mean(Kind::Float)).unwrap();
-    assert!(err < 0.1, "mean abs error of sampled chunks {err}");
 }
 
 #[test]
