@@ -42,7 +42,8 @@ fn perception_yaml(
     env:
       FILE: {input}
       SPEED: \"0\"
-      LINGER_S: \"1\"
+      # 1 s lost the last frames in flight when CI ran both tests of this file at once on 2 cores.
+      LINGER_S: \"4\"
   - id: grounding
     path: {grounding}
     inputs:
