@@ -116,7 +116,10 @@ fn real_time_replay_keeps_the_recorded_spacing() -> TestResult {
         .filter_map(|o| o["time_offset_secs"].as_f64())
         .collect();
     let span = times.last().copied().unwrap_or(0.0) - times.first().copied().unwrap_or(0.0);
-    assert!((span - 0.19).abs() < 0.05, "span {span}");
+    // Never faster than the schedule (the node sleeps until each message is due); the upper
+    // bound only says it is not grossly late, since other tests load CI's 2 cores meanwhile
+    // (0.24 s was seen there). Timing precision itself is `gaze2act bench replay`'s to measure.
+    assert!((0.17..0.45).contains(&span), "span {span}");
     Ok(())
 }
 
