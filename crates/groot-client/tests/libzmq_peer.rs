@@ -7,6 +7,8 @@ use std::path::PathBuf;
 use std::process::{Child, Command, Stdio};
 use std::time::Duration;
 
+mod common;
+
 use gaze2act_groot_client::codec::{Array, get};
 use gaze2act_groot_client::g1::{self, ChunkInfo};
 use gaze2act_groot_client::{ClientConfig, GrootClient, GrootError};
@@ -63,10 +65,7 @@ fn start_server(port: u16) -> Server {
 
 #[test]
 fn get_action_round_trips_through_libzmq_msgpack_and_numpy() {
-    let port = std::net::TcpListener::bind("127.0.0.1:0")
-        .and_then(|l| l.local_addr())
-        .map(|a| a.port())
-        .expect("a free port");
+    let port = common::free_port();
     let _server = start_server(port);
     let mut client = GrootClient::new(ClientConfig {
         port,

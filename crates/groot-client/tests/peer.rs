@@ -5,9 +5,11 @@
 // The peer and helpers below are test code too (clippy allows unwrap only inside #[test] fns).
 #![allow(clippy::unwrap_used)]
 
-use std::net::TcpListener;
 use std::time::{Duration, Instant};
 
+mod common;
+
+use common::free_port;
 use gaze2act_groot_client::codec::{self, Array, get};
 use gaze2act_groot_client::g1::{self, ChunkInfo};
 use gaze2act_groot_client::peer::{self, PeerConfig};
@@ -15,13 +17,6 @@ use gaze2act_groot_client::{ClientConfig, GrootClient, GrootError};
 use gaze2act_messages::{Image, JointLayout, RobotState};
 
 const HORIZON: usize = 16;
-
-fn free_port() -> u16 {
-    TcpListener::bind("127.0.0.1:0")
-        .and_then(|l| l.local_addr())
-        .map(|a| a.port())
-        .expect("a free port")
-}
 
 /// Serves `requests` requests on `port` in a thread.
 fn serve(

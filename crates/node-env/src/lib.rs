@@ -27,6 +27,19 @@ pub fn init_node() -> anyhow::Result<(dora_node_api::DoraNode, dora_node_api::Ev
         .context("cannot connect to dora (start this node from a dataflow with `dora run`)")
 }
 
+/// Sends one message (its dora metadata and Arrow data) on `output`; the error names the
+/// output. A failing send means the daemon is gone, so callers stop on it.
+pub fn send(
+    node: &mut dora_node_api::DoraNode,
+    output: &dora_node_api::dora_core::config::DataId,
+    parameters: dora_node_api::MetadataParameters,
+    data: impl Into<dora_node_api::DoraArray>,
+) -> anyhow::Result<()> {
+    node.send_output(output.clone(), parameters, data.into())
+        .map_err(|e| anyhow::anyhow!("{e}"))
+        .with_context(|| format!("cannot send `{output}`"))
+}
+
 /// The value of env `name`, unless unset or blank.
 pub fn var(name: &str) -> Option<String> {
     std::env::var(name).ok().filter(|v| !v.trim().is_empty())

@@ -5,7 +5,7 @@
 use anyhow::Context;
 use arrow::array::{Array, StringArray};
 use dora_node_api::dora_core::config::DataId;
-use dora_node_api::{DoraArray, DoraNode, Event, EventStream};
+use dora_node_api::{DoraNode, Event, EventStream};
 use gaze2act_groot_client::g1::{self, ChunkInfo};
 use gaze2act_groot_client::{GrootClient, GrootError};
 use gaze2act_messages::{Image, JointLayout, Message, RobotState};
@@ -89,13 +89,12 @@ pub fn run(mut node: DoraNode, mut events: EventStream, config: &NodeConfig) -> 
                             Ok(chunk) => {
                                 let message =
                                     chunk.encode().context("encoding the action chunk")?;
-                                node.send_output(
-                                    output.clone(),
+                                gaze2act_node_env::send(
+                                    &mut node,
+                                    &output,
                                     message.parameters,
-                                    DoraArray::from(message.array),
-                                )
-                                .map_err(|e| anyhow::anyhow!("{e}"))
-                                .context("cannot send `action_chunk`")?;
+                                    message.array,
+                                )?;
                                 sent += 1;
                             }
                             Err(e) => {

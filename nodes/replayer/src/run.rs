@@ -5,7 +5,7 @@ use std::time::{Duration, Instant};
 
 use anyhow::{Context, bail};
 use dora_node_api::dora_core::config::DataId;
-use dora_node_api::{DoraArray, DoraNode, Event, EventStream};
+use dora_node_api::{DoraNode, Event, EventStream};
 use gaze2act_recording::{
     MESSAGE_ENCODING, RecordingError, RecordingInfo, RecordingReader, ReplaySchedule, summarize,
 };
@@ -134,9 +134,7 @@ pub fn run(
                 break 'passes;
             }
             let late = schedule.wait_until_due(msg.log_time_ns);
-            node.send_output(output.clone(), msg.parameters, DoraArray::from(msg.array))
-                .map_err(|e| anyhow::anyhow!("{e}"))
-                .with_context(|| format!("sending `{output}`"))?;
+            gaze2act_node_env::send(&mut node, output, msg.parameters, msg.array)?;
             sent += 1;
             sent_this_pass += 1;
             tracing::trace!(topic = msg.topic, %output, late_us = late.as_micros() as u64, "sent");

@@ -2,7 +2,7 @@
 
 use anyhow::Context as _;
 use dora_node_api::dora_core::config::DataId;
-use dora_node_api::{DoraArray, DoraNode, Parameter};
+use dora_node_api::{DoraNode, Parameter};
 use gaze2act_messages::{Encoded, Gaze, Image, ImageEncoding, Message, PixelPoint, Trigger};
 use gaze2act_sim::{FrameEncoding, LabelImage, LabelTable, OutputConfig, RgbImage, SimFrame};
 
@@ -52,12 +52,8 @@ impl Outputs {
         labels: &LabelTable,
     ) -> anyhow::Result<()> {
         for (id, message) in frame_messages(frame, labels, self.encoding, self.jpeg_quality)? {
-            node.send_output(
-                DataId::from(id.to_owned()),
-                message.parameters,
-                DoraArray::from(message.array),
-            )
-            .with_context(|| format!("cannot send `{id}`"))?;
+            let output = DataId::from(id.to_owned());
+            gaze2act_node_env::send(node, &output, message.parameters, message.array)?;
         }
         Ok(())
     }

@@ -4,7 +4,7 @@ use std::time::Instant;
 
 use anyhow::Context;
 use dora_node_api::dora_core::config::DataId;
-use dora_node_api::{DoraArray, DoraNode, Event, EventStream};
+use dora_node_api::{DoraNode, Event, EventStream};
 use gaze2act_messages::{
     Encoded, Gaze, Image, Message, MetadataParameters, Parameter, Target, TargetStatus, Targets,
     Trigger,
@@ -67,13 +67,12 @@ pub fn run(mut node: DoraNode, mut events: EventStream, config: &NodeConfig) -> 
                     TRIGGER => match Trigger::decode(TRIGGER, array, params) {
                         Ok(trigger) => match on_trigger(&grounder, &session, &trigger) {
                             Some(message) => {
-                                node.send_output(
-                                    output.clone(),
+                                gaze2act_node_env::send(
+                                    &mut node,
+                                    &output,
                                     message.parameters,
-                                    DoraArray::from(message.array),
-                                )
-                                .map_err(|e| anyhow::anyhow!("{e}"))
-                                .context("cannot send `targets`")?;
+                                    message.array,
+                                )?;
                                 sent += 1;
                             }
                             None => skipped += 1,

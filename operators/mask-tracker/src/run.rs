@@ -4,7 +4,7 @@ use std::time::Instant;
 
 use anyhow::Context;
 use dora_node_api::dora_core::config::DataId;
-use dora_node_api::{DoraArray, DoraNode, Event, EventStream, Parameter};
+use dora_node_api::{DoraNode, Event, EventStream, Parameter};
 use gaze2act_messages::{Image, Message, Targets, Trigger};
 use gaze2act_node_env::events::{Next, next_in_arrival_order};
 use gaze2act_perception::MaskTracker;
@@ -135,13 +135,7 @@ fn send_all(node: &mut DoraNode, output: &DataId, messages: Vec<Targets>) -> any
                 continue;
             }
         };
-        node.send_output(
-            output.clone(),
-            message.parameters,
-            DoraArray::from(message.array),
-        )
-        .map_err(|e| anyhow::anyhow!("{e}"))
-        .context("cannot send `tracked_targets`")?;
+        gaze2act_node_env::send(node, output, message.parameters, message.array)?;
     }
     Ok(())
 }

@@ -2,9 +2,8 @@
 
 use std::collections::BTreeMap;
 
-use anyhow::Context;
 use dora_node_api::dora_core::config::DataId;
-use dora_node_api::{DoraArray, DoraNode, Event, EventStream};
+use dora_node_api::{DoraNode, Event, EventStream};
 use gaze2act_messages::{Image, Message, Targets};
 use gaze2act_node_env::events::{Next, next_in_arrival_order};
 
@@ -124,13 +123,7 @@ pub fn run(mut node: DoraNode, mut events: EventStream, config: &NodeConfig) -> 
                 continue;
             }
         };
-        node.send_output(
-            output.clone(),
-            message.parameters,
-            DoraArray::from(message.array),
-        )
-        .map_err(|e| anyhow::anyhow!("{e}"))
-        .context("cannot send `prompted_image`")?;
+        gaze2act_node_env::send(&mut node, &output, message.parameters, message.array)?;
     }
     tracing::info!(
         prompted,
