@@ -101,7 +101,7 @@ fi
 log "building the workspace (release; target dir $CARGO_TARGET_DIR)"
 cargo build --release --workspace --bins --quiet
 mkdir -p bin
-for b in gaze2act recorder replayer sim-scene grounding mask-tracker prompt-renderer groot-client; do
+for b in gaze2act recorder replayer sim-scene grounding mask-tracker prompt-renderer policy groot-client; do
   ln -sf "$CARGO_TARGET_DIR/release/$b" "bin/$b"
 done
 log "ready: binaries in bin/, dora $(dora --version 2>/dev/null | head -1)"

@@ -101,7 +101,7 @@ pub fn run(args: PolicyBenchArgs) -> Result<()> {
     Ok(())
 }
 
-fn parse_device(s: &str) -> Result<Device> {
+pub(crate) fn parse_device(s: &str) -> Result<Device> {
     let device = match s {
         "cpu" => Device::Cpu,
         "cuda" => Device::Cuda(0),

@@ -9,6 +9,8 @@
 //! - `gaze2act render` — draw the visual prompt of a mask (and fixation) onto an image.
 //! - `gaze2act bench render` — time the prompt renderer on a synthetic frame.
 //! - `gaze2act eval cases|score` — make grounding evaluation cases and score `ground`'s answers.
+//! - `gaze2act policy info`, `gaze2act bench policy` — the policy's sizes and chunk latency.
+//! - `gaze2act train` — train the policy (simulated ambiguous-target task, or recordings).
 
 mod bench_cmd;
 mod bench_ground;
@@ -23,6 +25,7 @@ mod recording_cmd;
 mod render_cmd;
 mod report_cmd;
 mod segment_cmd;
+mod train;
 
 use clap::{Parser, Subcommand};
 
@@ -53,6 +56,8 @@ enum Command {
     Eval(eval::EvalArgs),
     /// Inspect the gaze-conditioned policy (parameter counts per module).
     Policy(policy_cmd::PolicyArgs),
+    /// Train the policy on the simulated ambiguous-target task or on recordings.
+    Train(train::TrainArgs),
 }
 
 fn main() -> std::process::ExitCode {
@@ -70,6 +75,7 @@ fn main() -> std::process::ExitCode {
         Command::Segment(args) => segment_cmd::run(args),
         Command::Eval(args) => eval::run(args),
         Command::Policy(args) => policy_cmd::run(args),
+        Command::Train(args) => train::run(args),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,

@@ -1,8 +1,10 @@
 //! Startup helpers shared by the gaze2act dora nodes, so that every node logs the same way and
 //! reads its `env:` settings from the dataflow YAML with the same spellings and error messages.
-//! [`events::next_in_arrival_order`] reads dora events without the scheduler's reordering.
+//! [`events::next_in_arrival_order`] reads dora events without the scheduler's reordering;
+//! [`policy_loop`] is the event loop of the stages that turn observations into action chunks.
 
 pub mod events;
+pub mod policy_loop;
 
 use std::fmt::Display;
 use std::str::FromStr;

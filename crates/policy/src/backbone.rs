@@ -130,7 +130,7 @@ const TEXT_VOCAB: i64 = 257;
 /// The built-in backbone (`backbone.*`): 8 × 8 image patch tokens and up to 32 instruction-byte
 /// tokens, each with a learned position.
 pub struct BuiltinBackbone {
-    vs: nn::VarStore,
+    device: Device,
     stem: ConvStack,
     image_position: Tensor,
     text_embedding: Tensor,
@@ -139,8 +139,9 @@ pub struct BuiltinBackbone {
 }
 
 impl BuiltinBackbone {
-    pub fn new(dim: i64, device: Device) -> Self {
-        let vs = nn::VarStore::new(device);
+    /// A fresh backbone of `dim`-wide tokens, its parameters under `backbone.` in `vs` (the
+    /// policy's store, so that one optimiser and one checkpoint cover it with the head).
+    pub fn new(vs: &nn::VarStore, dim: i64) -> Self {
         let p = Params::new(vs.root().sub("backbone"), Materialize::Initialised);
         Self {
             stem: ConvStack::new(&p.sub("stem"), 4, 32, dim),
@@ -152,12 +153,8 @@ impl BuiltinBackbone {
             ),
             text_position: p.var("text_position", &[MAX_TEXT_TOKENS, dim], Init::Normal(0.02)),
             dim,
-            vs,
+            device: vs.device(),
         }
-    }
-
-    pub fn var_store(&self) -> &nn::VarStore {
-        &self.vs
     }
 }
 
@@ -168,7 +165,7 @@ impl VlBackbone for BuiltinBackbone {
 
     fn encode(&self, images: &Tensor, text: &[String]) -> Result<VlTokens, PolicyError> {
         let batch = check_images(images, text)?;
-        let device = self.vs.device();
+        let device = self.device;
         let x = images
             .to_device(device)
             .to_kind(Kind::Float)

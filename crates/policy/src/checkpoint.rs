@@ -27,6 +27,10 @@ pub struct LoadReport {
     /// Gaze-branch parameters the file lacks (a GR00T checkpoint has none): left as
     /// initialised, which for the zero-initialised output makes the head the checkpoint's own.
     pub gaze_initialised: Vec<String>,
+    /// Parameters outside `action_head.` (the built-in backbone and object encoder a policy
+    /// keeps in the same store) the file lacks: left as initialised. A GR00T checkpoint has
+    /// none; [`crate::Policy::load`] refuses a checkpoint that misses any.
+    pub others_initialised: Vec<String>,
     /// Tensors in the file that the head has no use for (a full GR00T checkpoint's backbone).
     pub unused: usize,
 }
@@ -44,6 +48,7 @@ pub fn load(head: &mut ActionHead, path: &Path) -> Result<LoadReport, PolicyErro
         .into_iter()
         .collect();
     let vars = head.var_store().variables();
+    let head_prefix = format!("{}.", crate::PREFIX);
     let mut report = LoadReport::default();
     let (mut missing, mut mismatched) = (Vec::new(), Vec::new());
     for (name, var) in &vars {
@@ -57,6 +62,7 @@ pub fn load(head: &mut ActionHead, path: &Path) -> Result<LoadReport, PolicyErro
             None if ActionHead::is_gaze_parameter(name) => {
                 report.gaze_initialised.push(name.clone())
             }
+            None if !name.starts_with(&head_prefix) => report.others_initialised.push(name.clone()),
             None => missing.push(name.clone()),
         }
     }
@@ -81,6 +87,7 @@ pub fn load(head: &mut ActionHead, path: &Path) -> Result<LoadReport, PolicyErro
     });
     report.unused = file.keys().filter(|k| !vars.contains_key(*k)).count();
     report.gaze_initialised.sort();
+    report.others_initialised.sort();
     Ok(report)
 }
 

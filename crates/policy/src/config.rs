@@ -10,6 +10,11 @@ use crate::PolicyError;
 #[serde(default, deny_unknown_fields)]
 pub struct PolicyConfig {
     pub action_head: ActionHeadConfig,
+    /// What the policy reads: the embodiment's joints, the target slots, the encoders.
+    pub inputs: InputsConfig,
+    /// Joint ranges mapped to [-1, 1]; `gaze2act train` measures them on its data. None: the
+    /// head sees radians as they are.
+    pub normalization: Option<crate::normalize::Normalization>,
     /// How `gaze2act train` trains it.
     pub train: crate::train::TrainConfig,
 }
@@ -55,9 +60,98 @@ impl PolicyConfig {
             *head = merged.as_mapping().cloned().unwrap_or_default();
         }
         let config: Self = serde_yaml::from_value(root).map_err(bad)?;
-        config.action_head.validate()?;
+        config.validate()?;
         Ok(config)
     }
+
+    /// Checks the head's sizes and that the embodiment's joints fit them.
+    pub fn validate(&self) -> Result<(), PolicyError> {
+        self.action_head.validate()?;
+        let (head, inputs) = (&self.action_head, &self.inputs);
+        let joints = inputs.joints() as i64;
+        if joints == 0 || joints > head.action_dim || joints > head.max_state_dim {
+            return Err(PolicyError::Config(format!(
+                "inputs.joint_groups have {joints} joints; need 1..={} (action_head.action_dim and max_state_dim)",
+                head.action_dim.min(head.max_state_dim)
+            )));
+        }
+        if inputs.embodiment_id < 0 || inputs.embodiment_id >= head.max_num_embodiments {
+            return Err(PolicyError::Config(format!(
+                "inputs.embodiment_id {} must be in 0..{} (action_head.max_num_embodiments)",
+                inputs.embodiment_id, head.max_num_embodiments
+            )));
+        }
+        if let Some(n) = &self.normalization {
+            n.check(joints as usize)?;
+        }
+        if inputs.slots == 0 || inputs.slots > 16 {
+            return Err(PolicyError::Config(format!(
+                "inputs.slots = {}: use 1..=16 target slots",
+                inputs.slots
+            )));
+        }
+        Ok(())
+    }
+}
+
+/// What the policy reads besides the head's own sizes.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct InputsConfig {
+    /// The embodiment's joint groups in state and action order (the first channels of the
+    /// padded state and action vectors). Default: GR00T's G1 layout, both 7-DoF arms then both
+    /// 7-DoF Dex3 hands (28 joints).
+    pub joint_groups: Vec<JointGroupConfig>,
+    /// The embodiment's row in the per-embodiment encoders (< `max_num_embodiments`). 0.
+    pub embodiment_id: i64,
+    /// Target slots the gaze branch reads (slot 0: the object to manipulate, 1: where to put
+    /// it, …). 2.
+    pub slots: usize,
+    /// The vision-language backbone.
+    pub backbone: BackboneConfig,
+}
+
+impl Default for InputsConfig {
+    fn default() -> Self {
+        let group = |name: &str| JointGroupConfig {
+            name: name.to_owned(),
+            dim: 7,
+        };
+        Self {
+            joint_groups: ["left_arm", "right_arm", "left_hand", "right_hand"]
+                .into_iter()
+                .map(group)
+                .collect(),
+            embodiment_id: 0,
+            slots: 2,
+            backbone: BackboneConfig::Builtin,
+        }
+    }
+}
+
+impl InputsConfig {
+    /// Joints in all: the real channels of state and action.
+    pub fn joints(&self) -> usize {
+        self.joint_groups.iter().map(|g| g.dim).sum()
+    }
+}
+
+/// A named block of joints.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct JointGroupConfig {
+    pub name: String,
+    pub dim: usize,
+}
+
+/// Where the VL tokens come from.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+pub enum BackboneConfig {
+    /// The built-in image + instruction-byte encoder, trained with the head.
+    Builtin,
+    /// A TorchScript export of the user's backbone (frozen), see `backbone.rs`.
+    Torchscript { path: std::path::PathBuf },
 }
 
 /// `over`'s keys replace `base`'s, mappings merged key by key.

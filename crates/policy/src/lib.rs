@@ -6,6 +6,8 @@
 //!   branch (`*_gaze`, `gaze_encoder.*`), which starts as a no-op.
 //! - [`config`]: sizes (N1.5 by default, [`ActionHeadConfig::tiny`] for tests), flow matching,
 //!   the gaze branch's options.
+//! - [`Policy`]: the head with its encoders, from an [`Observation`] (prompted frame,
+//!   instruction, joints, targets) to an action chunk; [`Demonstration`]s batch for training.
 //! - [`backbone`]: VL tokens from the prompted frame and the instruction (a user's TorchScript
 //!   export, or the built-in small encoder); [`object`]: the gaze branch's crop feature.
 
@@ -13,18 +15,26 @@ pub mod backbone;
 pub mod checkpoint;
 pub mod config;
 mod conv;
+pub mod dataset;
 mod dit;
 pub mod gaze;
 mod head;
 mod layers;
+pub mod messages;
+pub mod normalize;
 pub mod object;
+pub mod policy;
 pub mod train;
 
-pub use config::{ActionHeadConfig, GazeConfig, GazeInit, PolicyConfig};
+pub use config::{
+    ActionHeadConfig, BackboneConfig, GazeConfig, GazeInit, InputsConfig, PolicyConfig,
+};
+pub use dataset::Demonstration;
 pub use dit::GazeTokens;
 pub use gaze::GazeInput;
 pub use head::{ActionHead, Conditioning, PREFIX};
 pub use layers::Materialize;
+pub use policy::{Observation, Policy, TargetView};
 
 /// What can go wrong in the policy; each message names what to fix.
 #[derive(Debug, thiserror::Error)]

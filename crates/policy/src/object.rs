@@ -18,8 +18,9 @@ pub trait ObjectEncoder {
     fn encode(&self, crops: &Tensor) -> Result<Tensor, PolicyError>;
 }
 
-/// The built-in encoder (`object_encoder.*`): five strided convolutions, global average
-/// pooling, a projection.
+/// The built-in encoder (`object_encoder.*`): the crop averaged down to 112×112 (the simulated
+/// objects need no finer detail, and the first layer at 224 cost as much as the rest of a
+/// training step), four strided convolutions, global average pooling, a projection.
 #[derive(Debug)]
 pub struct SmallCnn {
     stem: ConvStack,
@@ -32,7 +33,7 @@ impl SmallCnn {
     pub fn new(vs: &tch::nn::VarStore, dim: i64) -> Self {
         let p = Params::new(vs.root().sub("object_encoder"), Materialize::Initialised);
         Self {
-            stem: ConvStack::new(&p, 5, 16, 128),
+            stem: ConvStack::new(&p, 4, 16, 128),
             proj: Linear::new(&p, "proj", 128, dim),
             dim,
         }
@@ -54,7 +55,14 @@ impl ObjectEncoder for SmallCnn {
             }
         }
         let kind = self.proj.weight.kind();
-        let x = self.stem.forward(&crops.to_kind(kind));
+        let x = self.stem.forward(&crops.to_kind(kind).avg_pool2d(
+            [2, 2],
+            [2, 2],
+            [0, 0],
+            false,
+            true,
+            None,
+        ));
         Ok(self
             .proj
             .forward(&x.mean_dim([2i64, 3].as_slice(), false, kind)))

@@ -1,6 +1,6 @@
-//! Training the action head: AdamW (β 0.95, 0.999; weight decay 1e-5), learning rate 1e-4
-//! with a 5% linear warm-up then cosine decay, frozen parts by name, and checkpoints
-//! (`head.safetensors` + `policy.yml` + `progress.json`) that a run resumes from.
+//! Training the policy: AdamW (β 0.95, 0.999; weight decay 1e-5), learning rate 1e-4 with a
+//! 5% linear warm-up then cosine decay, frozen parts by name, mixed precision on CUDA, and
+//! checkpoints (`weights.safetensors` + `policy.yml` + `progress.json`) that a run resumes from.
 
 use std::path::Path;
 
@@ -8,7 +8,9 @@ use serde::{Deserialize, Serialize};
 use tch::Tensor;
 use tch::nn::OptimizerConfig;
 
-use crate::{ActionHead, Conditioning, PolicyConfig, PolicyError, checkpoint};
+use crate::dataset::Demonstration;
+use crate::policy::{WEIGHTS_FILE, read_checkpoint_files, write_checkpoint};
+use crate::{ActionHead, Conditioning, Policy, PolicyConfig, PolicyError, checkpoint};
 
 /// `train:` settings; every key optional.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -30,6 +32,14 @@ pub struct TrainConfig {
     pub freeze: Vec<String>,
     /// Write a checkpoint every this many steps (0: only at the end).
     pub checkpoint_every: u64,
+    /// Demonstrations per optimiser step. 32.
+    pub batch_size: usize,
+    /// Seed of the batch order and of libtorch's noise draws.
+    pub seed: u64,
+    /// Run the forward pass under libtorch's CUDA autocast (ignored on the CPU). tch 0.26
+    /// exposes autocast but not its dtype, so this is libtorch's CUDA default, float16, not
+    /// GR00T's bfloat16; the parameters and the optimiser stay float32.
+    pub mixed_precision: bool,
 }
 
 impl Default for TrainConfig {
@@ -44,6 +54,9 @@ impl Default for TrainConfig {
             clip_grad_norm: 1.0,
             freeze: Vec::new(),
             checkpoint_every: 1_000,
+            batch_size: 32,
+            seed: 0,
+            mixed_precision: true,
         }
     }
 }
@@ -67,8 +80,8 @@ impl TrainConfig {
 pub struct Progress {
     /// Optimiser steps done.
     pub step: u64,
-    /// Loss of the last step.
-    pub loss: f64,
+    /// Loss of the last step (`None` before the first).
+    pub loss: Option<f64>,
 }
 
 /// An optimiser over a head's trainable parameters, on the schedule.
@@ -115,7 +128,7 @@ impl Trainer {
             optimizer,
             progress: Progress {
                 step: 0,
-                loss: f64::NAN,
+                loss: None,
             },
         })
     }
@@ -130,7 +143,9 @@ impl Trainer {
     ) -> Result<f64, PolicyError> {
         self.optimizer.set_lr(self.config.lr_at(self.progress.step));
         self.optimizer.zero_grad();
-        let loss = head.loss(batch, actions, mask, true)?;
+        let loss = tch::autocast(self.config.mixed_precision, || {
+            head.loss(batch, actions, mask, true)
+        })?;
         let value = f64::try_from(&loss)?;
         if !value.is_finite() {
             return Err(PolicyError::Shape(format!(
@@ -145,48 +160,50 @@ impl Trainer {
         self.optimizer.step();
         self.progress = Progress {
             step: self.progress.step + 1,
-            loss: value,
+            loss: Some(value),
         };
         Ok(value)
     }
 
-    /// Writes `dir/head.safetensors`, `dir/policy.yml` and `dir/progress.json`.
+    /// One optimiser step of a whole policy (backbone and object encoder included) on a batch
+    /// of demonstrations; returns its loss.
+    pub fn step_demonstrations(
+        &mut self,
+        policy: &Policy,
+        batch: &[&Demonstration],
+    ) -> Result<f64, PolicyError> {
+        let (conditioning, actions, mask) =
+            tch::autocast(self.config.mixed_precision, || policy.batch(batch))?;
+        self.step(&policy.head, &conditioning, &actions, &mask)
+    }
+
+    /// Writes `dir/weights.safetensors`, `dir/policy.yml` and `dir/progress.json`.
     pub fn save(
         &self,
         head: &ActionHead,
         policy: &PolicyConfig,
         dir: &Path,
     ) -> Result<(), PolicyError> {
-        let fail = |reason: String| PolicyError::Checkpoint {
-            path: dir.display().to_string(),
-            reason,
-        };
-        std::fs::create_dir_all(dir).map_err(|e| fail(e.to_string()))?;
-        checkpoint::save(head, &dir.join("head.safetensors"))?;
-        let yaml = serde_yaml::to_string(policy).map_err(|e| fail(e.to_string()))?;
-        std::fs::write(dir.join("policy.yml"), yaml).map_err(|e| fail(e.to_string()))?;
-        let progress = serde_json::to_string(&self.progress).map_err(|e| fail(e.to_string()))?;
-        std::fs::write(dir.join("progress.json"), progress).map_err(|e| fail(e.to_string()))
+        write_checkpoint(head, policy, &self.progress, dir)
+    }
+
+    /// Continues from a checkpoint's progress (the step sets the learning rate; the
+    /// optimiser's moments start afresh).
+    pub fn resume_from(&mut self, progress: Progress) {
+        self.progress = progress;
     }
 }
 
-/// Loads a checkpoint directory written by [`Trainer::save`]: the config, a head with its
-/// weights, and where training stood. A run resumes from `progress.step` (the optimiser's
+/// Loads the head of a checkpoint directory written by [`Trainer::save`]: the config, a head
+/// with its weights, and where training stood ([`Policy::load`] loads a whole policy). A run resumes from `progress.step` (the optimiser's
 /// moments start afresh).
 pub fn load_checkpoint(
     dir: &Path,
     device: tch::Device,
 ) -> Result<(PolicyConfig, ActionHead, Progress), PolicyError> {
-    let fail = |reason: String| PolicyError::Checkpoint {
-        path: dir.display().to_string(),
-        reason,
-    };
-    let policy = PolicyConfig::from_yaml_file(&dir.join("policy.yml"))?;
+    let (policy, progress) = read_checkpoint_files(dir)?;
     let mut head = ActionHead::new(policy.action_head.clone(), device)?;
-    checkpoint::load(&mut head, &dir.join("head.safetensors"))?;
-    let text = std::fs::read_to_string(dir.join("progress.json"))
-        .map_err(|e| fail(format!("progress.json: {e}")))?;
-    let progress = serde_json::from_str(&text).map_err(|e| fail(format!("progress.json: {e}")))?;
+    checkpoint::load(&mut head, &dir.join(WEIGHTS_FILE))?;
     Ok((policy, head, progress))
 }
 

@@ -62,7 +62,8 @@ fn crops_keep_the_object_and_stay_inside_the_frame() {
 
 #[test]
 fn builtin_backbone_reads_image_and_instruction() {
-    let backbone = BuiltinBackbone::new(40, Device::Cpu);
+    let vs = tch::nn::VarStore::new(Device::Cpu);
+    let backbone = BuiltinBackbone::new(&vs, 40);
     let images = Tensor::rand([2, 3, 96, 160], (Kind::Float, Device::Cpu));
     let text = vec!["pick up the cup".to_owned(), "hand it over".to_owned()];
     let out = backbone.encode(&images, &text).unwrap();

@@ -47,6 +47,14 @@ fn mean_loss(head: &ActionHead, data: &(Conditioning, Tensor, Tensor)) -> f64 {
 fn trainer_fits_a_small_dataset_and_its_checkpoint_resumes() {
     let policy = PolicyConfig {
         action_head: ActionHeadConfig::tiny(),
+        inputs: gaze2act_policy::InputsConfig {
+            joint_groups: vec![gaze2act_policy::config::JointGroupConfig {
+                name: "arm".into(),
+                dim: 6,
+            }],
+            ..Default::default()
+        },
+        normalization: None,
         train: TrainConfig {
             steps: 600,
             lr: 2e-3,

@@ -92,8 +92,11 @@ pub(crate) fn move_g1_body_to_group(model: &mut MjModel) {
 }
 
 /// Sets the held G1 joint angles.
-pub(crate) fn hold_joints(data: &mut Data, config: &SceneConfig) -> Result<(), SimError> {
-    for (joint, &angle) in &config.robot.joints {
+pub(crate) fn hold_joints(
+    data: &mut Data,
+    joints: &std::collections::BTreeMap<String, f64>,
+) -> Result<(), SimError> {
+    for (joint, &angle) in joints {
         let name = format!("{G1_PREFIX}{joint}");
         let id = data
             .model()

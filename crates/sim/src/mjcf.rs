@@ -43,6 +43,12 @@ pub(crate) fn scene_xml(config: &SceneConfig, g1: Option<&G1Files>) -> SceneXml 
         let body = object
             .kind
             .template()
+            // Mocap bodies: static in the physics, but movable between renders.
+            .replacen(
+                "<body name=\"{name}\"",
+                "<body name=\"{name}\" mocap=\"true\"",
+                1,
+            )
             .replace("{name}", &name)
             .replace(
                 "{pos}",

@@ -111,8 +111,8 @@ impl SimScene {
         let mut rgb = MjData::new(Box::new(rgb_model));
         let mut seg = MjData::new(Box::new(seg_model));
         if g1_model.is_some() {
-            hold_joints(&mut rgb, config)?;
-            hold_joints(&mut seg, config)?;
+            hold_joints(&mut rgb, &config.robot.joints)?;
+            hold_joints(&mut seg, &config.robot.joints)?;
         }
         rgb.forward();
         seg.forward();
@@ -269,6 +269,61 @@ impl SimScene {
         self.step_index = 0;
         self.episode += 1;
         (self.rng, self.head, self.gaze) = fresh_motion(&self.config);
+    }
+
+    /// Moves a configured object to `pos` (world x, y; its height stays) turned `yaw_deg`
+    /// about the vertical, for the next render: one loaded scene serves many layouts (objects
+    /// are mocap bodies, so moving them needs no recompilation).
+    pub fn place_object(
+        &mut self,
+        name: &str,
+        pos: [f64; 2],
+        yaw_deg: f64,
+    ) -> Result<(), SimError> {
+        if !pos.iter().chain([&yaw_deg]).all(|v| v.is_finite()) {
+            return Err(SimError::InvalidConfig {
+                field: format!("place_object({name})"),
+                reason: format!("position {pos:?} / yaw {yaw_deg} is not finite"),
+            });
+        }
+        let body = element_id(self.rgb.model(), MjtObjBase::mjOBJ_BODY, "object", name)?;
+        let mocap = usize::try_from(self.rgb.model().body_mocapid()[body]).map_err(|_| {
+            SimError::MissingElement {
+                kind: "object mocap body",
+                name: name.to_owned(),
+            }
+        })?;
+        let half = yaw_deg.to_radians() / 2.0;
+        for data in [&mut self.rgb, &mut self.seg] {
+            if let Some(slot) = data.mocap_pos_mut().get_mut(mocap) {
+                slot[0] = pos[0];
+                slot[1] = pos[1];
+            }
+            if let Some(slot) = data.mocap_quat_mut().get_mut(mocap) {
+                *slot = [half.cos(), 0.0, 0.0, half.sin()];
+            }
+            data.forward();
+        }
+        Ok(())
+    }
+
+    /// Sets G1 joints (names without the `g1/` prefix, radians) for the next render; the
+    /// others keep their angles. Fails without the G1 or for a joint it does not have.
+    pub fn set_robot_joints(
+        &mut self,
+        joints: &std::collections::BTreeMap<String, f64>,
+    ) -> Result<(), SimError> {
+        if self.g1_model.is_none() {
+            return Err(SimError::InvalidConfig {
+                field: "g1".into(),
+                reason: "the scene has no G1 (fixed camera mount) whose joints could be set".into(),
+            });
+        }
+        for data in [&mut self.rgb, &mut self.seg] {
+            hold_joints(data, joints)?;
+            data.forward();
+        }
+        Ok(())
     }
 
     /// Advances one step of `1 / frame_rate_hz` and renders both cameras.

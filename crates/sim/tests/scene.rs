@@ -265,3 +265,47 @@ fn bad_scripts_fail_with_the_offending_key() {
             .expect("the shipped default scene parses");
     assert!((8.0..=10.0).contains(&default.episode_duration_s()));
 }
+
+#[test]
+fn placed_objects_and_set_joints_show_in_the_next_frame() {
+    let _guard = RENDER_LOCK.lock().unwrap_or_else(|e| e.into_inner());
+    let mut config = test_config(G1Mode::Auto);
+    config.duration_s = Some(1.0);
+    let mut scene = SimScene::load(&config).expect("scene loads");
+    let cup = scene.labels().ids_for("cup_a");
+    let centre_x = |frame: &SimFrame| {
+        let labels = frame.robot_labels.as_ref().expect("robot labels");
+        let inside = labels.mask(&cup);
+        let xs: Vec<f64> = inside
+            .iter()
+            .enumerate()
+            .filter(|(_, m)| **m)
+            .map(|(i, _)| (i % labels.width as usize) as f64)
+            .collect();
+        assert!(xs.len() > 20, "cup_a shows {} px", xs.len());
+        xs.iter().sum::<f64>() / xs.len() as f64
+    };
+    let before = centre_x(&scene.step().expect("step"));
+    // The robot looks along +x: moving the cup to world +y moves it left in the image.
+    scene
+        .place_object("cup_a", [0.58, 0.25], 40.0)
+        .expect("cup_a is placed");
+    let after = centre_x(&scene.step().expect("step"));
+    assert!(after < before - 20.0, "cup_a centre x {before} -> {after}");
+    let err = scene.place_object("nothing", [0.5, 0.0], 0.0).unwrap_err();
+    assert!(err.to_string().contains("nothing"), "{err}");
+    assert!(scene.place_object("cup_a", [f64::NAN, 0.0], 0.0).is_err());
+
+    let joints = [("left_elbow_joint".to_owned(), 1.2)].into_iter().collect();
+    match scene.g1_model() {
+        Some(_) => {
+            scene
+                .set_robot_joints(&joints)
+                .expect("the G1 has a left elbow");
+            let bad = [("left_tail_joint".to_owned(), 0.0)].into_iter().collect();
+            let err = scene.set_robot_joints(&bad).unwrap_err();
+            assert!(err.to_string().contains("left_tail_joint"), "{err}");
+        }
+        None => assert!(scene.set_robot_joints(&joints).is_err()),
+    }
+}

@@ -25,6 +25,13 @@ pub struct NodeConfig {
 }
 
 impl NodeConfig {
+    pub fn policy_loop(&self) -> gaze2act_node_env::policy_loop::LoopConfig {
+        gaze2act_node_env::policy_loop::LoopConfig {
+            instruction: self.instruction.clone(),
+            max_skew: self.max_skew,
+        }
+    }
+
     pub fn from_env() -> anyhow::Result<Self> {
         Self::from_lookup(var)
     }

@@ -9,6 +9,7 @@ mod run;
 fn main() -> anyhow::Result<()> {
     gaze2act_node_env::init_logging();
     let config = config::NodeConfig::from_env()?;
+    let mut source = run::GrootSource::new(&config)?;
     let (node, events) = gaze2act_node_env::init_node()?;
-    run::run(node, events, &config)
+    gaze2act_node_env::policy_loop::run(node, events, &config.policy_loop(), &mut source)
 }

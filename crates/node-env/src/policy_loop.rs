@@ -1,0 +1,183 @@
+//! The event loop of a policy stage: the local `policy` node and the remote `groot-client` are
+//! interchangeable in the dataflow because both run this loop and differ only in how they turn
+//! an observation into an action chunk ([`ChunkSource`]).
+//!
+//! Inputs: `prompted_image`, `robot_state`, optional `targets` and `instruction`, and `tick` (a
+//! timer: the chunk rate). On each tick, when a frame and a robot state from one moment are
+//! there and something changed since the last chunk (a newer frame, or new targets), the
+//! source is asked and its chunk goes out on `action_chunk`. Targets are used as soon as they
+//! arrive: a re-triggered slot steers the very next chunk. Bad input is logged and dropped; the
+//! loop stops when `prompted_image` closes or dora says stop.
+
+use std::time::Duration;
+
+use anyhow::Context;
+use arrow::array::{Array, StringArray};
+use dora_node_api::dora_core::config::DataId;
+use dora_node_api::{DoraNode, Event, EventStream, Parameter};
+use gaze2act_messages::{ActionChunk, Image, Message, RobotState, Targets};
+
+use crate::events::{Next, next_in_arrival_order};
+
+pub const PROMPTED_IMAGE: &str = "prompted_image";
+pub const ROBOT_STATE: &str = "robot_state";
+pub const TARGETS: &str = "targets";
+pub const INSTRUCTION: &str = "instruction";
+pub const TICK: &str = "tick";
+pub const ACTION_CHUNK: &str = "action_chunk";
+
+/// What a chunk is computed from.
+pub struct Observed<'a> {
+    pub frame: &'a Image,
+    pub state: &'a RobotState,
+    /// The latest targets, when any arrived.
+    pub targets: Option<&'a Targets>,
+    pub instruction: &'a str,
+}
+
+/// Turns an observation into an action chunk (stamped with the frame's time).
+pub trait ChunkSource {
+    /// A name for the logs.
+    fn name(&self) -> &str;
+    fn chunk(&mut self, observed: &Observed<'_>) -> anyhow::Result<ActionChunk>;
+}
+
+/// Settings every policy stage shares.
+#[derive(Debug, Clone)]
+pub struct LoopConfig {
+    /// The instruction until an `instruction` input replaces it.
+    pub instruction: String,
+    /// Frame and state stamps further apart than this are not one observation.
+    pub max_skew: Duration,
+}
+
+/// Runs until `Stop`, the end of the event stream, or `prompted_image` closing.
+pub fn run(
+    mut node: DoraNode,
+    mut events: EventStream,
+    config: &LoopConfig,
+    source: &mut dyn ChunkSource,
+) -> anyhow::Result<()> {
+    let output = DataId::from(ACTION_CHUNK.to_owned());
+    let mut instruction = config.instruction.clone();
+    let mut frame: Option<Image> = None;
+    let mut state: Option<RobotState> = None;
+    let mut targets: Option<Targets> = None;
+    // Bumped on every accepted `targets` message, so that new targets alone ask again.
+    let mut targets_version = 0u64;
+    let mut last_asked: Option<(u64, u64, u64)> = None;
+    let (mut sent, mut failed, mut skipped) = (0u64, 0u64, 0u64);
+    tracing::info!(source = source.name(), instruction, "policy stage ready");
+    loop {
+        let event = match next_in_arrival_order(&mut events, None) {
+            Next::Event(event) => event,
+            Next::TimedOut => continue,
+            Next::Ended => break,
+        };
+        match event {
+            Event::Input { id, metadata, data } => {
+                let (array, params) = (data.as_array().as_ref(), &metadata.parameters);
+                match id.as_str() {
+                    PROMPTED_IMAGE => match Image::decode(PROMPTED_IMAGE, array, params) {
+                        Ok(f) => frame = Some(f),
+                        Err(e) => tracing::warn!(error = %e, "frame dropped"),
+                    },
+                    ROBOT_STATE => match RobotState::decode(ROBOT_STATE, array, params) {
+                        Ok(s) => state = Some(s),
+                        Err(e) => tracing::warn!(error = %e, "robot state dropped"),
+                    },
+                    TARGETS => match Targets::decode(TARGETS, array, params) {
+                        Ok(t) => {
+                            targets = Some(t);
+                            targets_version += 1;
+                        }
+                        Err(e) => tracing::warn!(error = %e, "targets dropped"),
+                    },
+                    INSTRUCTION => match text(array) {
+                        Some(t) => {
+                            tracing::info!(instruction = t, "new instruction");
+                            instruction = t;
+                        }
+                        None => tracing::warn!("instruction dropped: expected one UTF-8 string"),
+                    },
+                    TICK => {
+                        let (Some(f), Some(s)) = (&frame, &state) else {
+                            skipped += 1;
+                            if skipped.is_power_of_two() {
+                                tracing::warn!(
+                                    have_frame = frame.is_some(),
+                                    have_state = state.is_some(),
+                                    "no observation yet: need both `prompted_image` and `robot_state`"
+                                );
+                            }
+                            continue;
+                        };
+                        let key = (f.seq, f.stamp_ns, targets_version);
+                        if last_asked == Some(key) {
+                            continue; // nothing new to ask about
+                        }
+                        let skew = f.stamp_ns.abs_diff(s.stamp_ns);
+                        if skew > config.max_skew.as_nanos() as u64 {
+                            skipped += 1;
+                            tracing::warn!(
+                                skew_ms = skew as f64 / 1e6,
+                                "frame and robot state are not from one moment (MAX_SKEW_MS): waiting"
+                            );
+                            continue;
+                        }
+                        last_asked = Some(key);
+                        let observed = Observed {
+                            frame: f,
+                            state: s,
+                            targets: targets.as_ref(),
+                            instruction: &instruction,
+                        };
+                        match source.chunk(&observed) {
+                            Ok(chunk) => {
+                                let mut message =
+                                    chunk.encode().context("encoding the action chunk")?;
+                                if let Some(t) = &targets {
+                                    // Which targets steered this chunk (for logs and tests).
+                                    message.parameters.insert(
+                                        "targets_stamp_ns".into(),
+                                        Parameter::Integer(t.stamp_ns as i64),
+                                    );
+                                }
+                                crate::send(&mut node, &output, message.parameters, message.array)?;
+                                sent += 1;
+                            }
+                            Err(e) => {
+                                failed += 1;
+                                tracing::warn!(seq = f.seq, "no chunk for this frame: {e:#}");
+                            }
+                        }
+                    }
+                    other => tracing::warn!(input = other, "ignoring unexpected input"),
+                }
+            }
+            // Without new frames there is nothing more to compute (the timer never closes).
+            Event::InputClosed { id } if id.as_str() == PROMPTED_IMAGE => {
+                tracing::info!("`prompted_image` closed: stopping");
+                break;
+            }
+            Event::InputClosed { id } => tracing::debug!(input = %id, "input closed"),
+            Event::Stop(_) => break,
+            Event::Error(e) => tracing::warn!(error = %e, "dora event error"),
+            other => tracing::debug!(event = ?other, "ignoring event"),
+        }
+    }
+    tracing::info!(
+        source = source.name(),
+        sent,
+        failed,
+        skipped,
+        "policy stage finished"
+    );
+    Ok(())
+}
+
+/// The single string of a `Utf8` array.
+fn text(array: &dyn Array) -> Option<String> {
+    let strings = array.as_any().downcast_ref::<StringArray>()?;
+    (strings.len() == 1 && strings.is_valid(0)).then(|| strings.value(0).to_owned())
+}
