@@ -10,6 +10,10 @@
 #                                                                                │ prompted_image
 #  recorder (out/session-{timestamp}.mcap) <── all of the above
 #
+# The policy stage (operators/policy, or nodes/groot-client for a GR00T server) joins when a
+# robot_state source exists (the G1 actuator / g1-sim): see operators/policy/README.md for its
+# block, with CHECKPOINT from `gaze2act train --out DIR` (DIR/checkpoint).
+#
 # Perception settings: configs/perception.yml (prompt mode: one line there, or MODE below).
 # Live queues keep what a stage needs: the trigger and gaze lossless, camera frames bounded.
 nodes:

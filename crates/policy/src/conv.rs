@@ -40,10 +40,13 @@ impl ConvStack {
 
     /// B × 3 × H × W → B × out × H/2^depth × W/2^depth.
     pub fn forward(&self, images: &Tensor) -> Tensor {
-        let mut x = images.shallow_clone();
+        let kind = images.kind();
+        let compute = crate::layers::reduced_kind(kind).unwrap_or(kind);
+        let mut x = images.to_kind(compute);
         for (w, b) in &self.layers {
-            x = x.conv2d(w, Some(b), [2, 2], [1, 1], [1, 1], 1).relu();
+            let (w, b) = (w.to_kind(compute), b.to_kind(compute));
+            x = x.conv2d(&w, Some(&b), [2, 2], [1, 1], [1, 1], 1).relu();
         }
-        x
+        x.to_kind(kind)
     }
 }

@@ -1,7 +1,35 @@
 //! The building blocks of the action head, named as GR00T (and diffusers under it) name them,
 //! so that a checkpoint's tensors land where they belong.
 
+use std::cell::Cell;
+
 use tch::{Kind, Tensor, nn};
+
+thread_local! {
+    /// The element type matrix products run in (see [`with_compute_kind`]).
+    static COMPUTE_KIND: Cell<Option<Kind>> = const { Cell::new(None) };
+}
+
+/// Runs `f` with the matrix products (linear and per-embodiment layers, attention,
+/// convolutions) in `kind`, e.g. bfloat16: their inputs and weights are cast to it and their
+/// results cast back, so norms, residuals and the loss stay in the parameters' float32 and the
+/// gradients reach the float32 parameters (what torch's autocast does, with the dtype chosen
+/// here: tch 0.26's `autocast` cannot pick bfloat16). `None`: everything in the parameters' type.
+pub fn with_compute_kind<T>(kind: Option<Kind>, f: impl FnOnce() -> T) -> T {
+    struct Restore(Option<Kind>);
+    impl Drop for Restore {
+        fn drop(&mut self) {
+            COMPUTE_KIND.with(|c| c.set(self.0));
+        }
+    }
+    let _restore = Restore(COMPUTE_KIND.with(|c| c.replace(kind)));
+    f()
+}
+
+/// The reduced type to compute in, when one is set and differs from `of`.
+pub(crate) fn reduced_kind(of: Kind) -> Option<Kind> {
+    COMPUTE_KIND.with(Cell::get).filter(|k| *k != of)
+}
 
 /// Where parameters are created: for real (initialised), or as uninitialised storage when only
 /// their names and shapes matter (`policy info` on the 1-billion-parameter config).
@@ -87,7 +115,16 @@ impl Linear {
     }
 
     pub fn forward(&self, xs: &Tensor) -> Tensor {
-        xs.linear(&self.weight, self.bias.as_ref())
+        match reduced_kind(xs.kind()) {
+            Some(k) => xs
+                .to_kind(k)
+                .linear(
+                    &self.weight.to_kind(k),
+                    self.bias.as_ref().map(|b| b.to_kind(k)).as_ref(),
+                )
+                .to_kind(xs.kind()),
+            None => xs.linear(&self.weight, self.bias.as_ref()),
+        }
     }
 }
 
@@ -141,7 +178,10 @@ impl CategoryLinear {
     pub fn forward(&self, xs: &Tensor, category: &Tensor) -> Tensor {
         let w = self.w.index_select(0, category);
         let b = self.b.index_select(0, category).unsqueeze(1);
-        xs.bmm(&w) + b
+        match reduced_kind(xs.kind()) {
+            Some(k) => xs.to_kind(k).bmm(&w.to_kind(k)).to_kind(xs.kind()) + b,
+            None => xs.bmm(&w) + b,
+        }
     }
 }
 
@@ -231,9 +271,21 @@ pub(crate) fn merge_heads(xs: &Tensor) -> Tensor {
 /// merged again; `mask` (B × S, true = attend) hides keys.
 pub(crate) fn attend(queries: &Tensor, k: &Tensor, v: &Tensor, mask: Option<&Tensor>) -> Tensor {
     let mask = mask.map(|m| m.to_kind(Kind::Bool).unsqueeze(1).unsqueeze(1));
-    merge_heads(&Tensor::scaled_dot_product_attention(
-        queries, k, v, mask, 0.0, false, None, false,
-    ))
+    let out = match reduced_kind(queries.kind()) {
+        Some(r) => Tensor::scaled_dot_product_attention(
+            &queries.to_kind(r),
+            &k.to_kind(r),
+            &v.to_kind(r),
+            mask,
+            0.0,
+            false,
+            None,
+            false,
+        )
+        .to_kind(queries.kind()),
+        None => Tensor::scaled_dot_product_attention(queries, k, v, mask, 0.0, false, None, false),
+    };
+    merge_heads(&out)
 }
 
 /// diffusers' `Attention`: `to_q`, `to_k`, `to_v` (with bias) and `to_out.0`; keys and values

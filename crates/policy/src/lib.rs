@@ -33,7 +33,7 @@ pub use dataset::Demonstration;
 pub use dit::GazeTokens;
 pub use gaze::GazeInput;
 pub use head::{ActionHead, Conditioning, PREFIX};
-pub use layers::Materialize;
+pub use layers::{Materialize, with_compute_kind};
 pub use policy::{Observation, Policy, TargetView};
 
 /// What can go wrong in the policy; each message names what to fix.

@@ -9,6 +9,7 @@ use tch::Tensor;
 use tch::nn::OptimizerConfig;
 
 use crate::dataset::Demonstration;
+use crate::layers::with_compute_kind;
 use crate::policy::{WEIGHTS_FILE, read_checkpoint_files, write_checkpoint};
 use crate::{ActionHead, Conditioning, Policy, PolicyConfig, PolicyError, checkpoint};
 
@@ -36,10 +37,10 @@ pub struct TrainConfig {
     pub batch_size: usize,
     /// Seed of the batch order and of libtorch's noise draws.
     pub seed: u64,
-    /// Run the forward pass under libtorch's CUDA autocast (ignored on the CPU). tch 0.26
-    /// exposes autocast but not its dtype, so this is libtorch's CUDA default, float16, not
-    /// GR00T's bfloat16; the parameters and the optimiser stay float32.
-    pub mixed_precision: bool,
+    /// What the matrix products compute in: `f32`, or `bf16` (GR00T trains in bfloat16 on
+    /// CUDA; on a CPU it is slower, not faster). The parameters, the optimiser, the norms and
+    /// the loss stay float32 either way ([`crate::with_compute_kind`]).
+    pub precision: Precision,
 }
 
 impl Default for TrainConfig {
@@ -56,7 +57,7 @@ impl Default for TrainConfig {
             checkpoint_every: 1_000,
             batch_size: 32,
             seed: 0,
-            mixed_precision: true,
+            precision: Precision::F32,
         }
     }
 }
@@ -72,6 +73,23 @@ impl TrainConfig {
         }
         let progress = ((s - warmup) / (total - warmup).max(1.0)).min(1.0);
         self.lr * 0.5 * (1.0 + (std::f64::consts::PI * progress).cos())
+    }
+}
+
+/// The element type of the matrix products in training.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Precision {
+    F32,
+    Bf16,
+}
+
+impl Precision {
+    fn compute_kind(self) -> Option<tch::Kind> {
+        match self {
+            Self::F32 => None,
+            Self::Bf16 => Some(tch::Kind::BFloat16),
+        }
     }
 }
 
@@ -143,7 +161,7 @@ impl Trainer {
     ) -> Result<f64, PolicyError> {
         self.optimizer.set_lr(self.config.lr_at(self.progress.step));
         self.optimizer.zero_grad();
-        let loss = tch::autocast(self.config.mixed_precision, || {
+        let loss = with_compute_kind(self.config.precision.compute_kind(), || {
             head.loss(batch, actions, mask, true)
         })?;
         let value = f64::try_from(&loss)?;
@@ -173,7 +191,7 @@ impl Trainer {
         batch: &[&Demonstration],
     ) -> Result<f64, PolicyError> {
         let (conditioning, actions, mask) =
-            tch::autocast(self.config.mixed_precision, || policy.batch(batch))?;
+            with_compute_kind(self.config.precision.compute_kind(), || policy.batch(batch))?;
         self.step(&policy.head, &conditioning, &actions, &mask)
     }
 

@@ -166,7 +166,6 @@ fn training_steps_reach_the_backbone_and_the_object_encoder_and_ranges_map_back(
             steps: 3,
             lr: 1e-3,
             warmup_frac: 0.0,
-            mixed_precision: false,
             ..TrainConfig::default()
         },
     )
@@ -201,4 +200,87 @@ fn training_steps_reach_the_backbone_and_the_object_encoder_and_ranges_map_back(
             "{v} vs [{lo}, {hi}]"
         );
     }
+}
+
+#[test]
+fn bf16_matrix_products_keep_the_chunk_and_train_the_f32_parameters() {
+    let demos: Vec<Demonstration> = (0..4)
+        .map(|i| Demonstration {
+            observation: observation(0.2 + 0.2 * i as f32),
+            actions: vec![
+                0.3 * i as f32;
+                ActionHeadConfig::tiny().action_horizon as usize * JOINTS
+            ],
+        })
+        .collect();
+    let batch: Vec<&Demonstration> = demos.iter().collect();
+    tch::manual_seed(4);
+    let policy = Policy::new(config(), Device::Cpu).unwrap();
+    // The same chunk from the same noise, to bfloat16's ~3 significant digits.
+    let h = policy.config.action_head.action_horizon;
+    let noise = Tensor::randn([1, h, 8], (Kind::Float, Device::Cpu));
+    let predict = |kind: Option<Kind>| {
+        gaze2act_policy::with_compute_kind(kind, || {
+            policy.predict(&demos[1].observation, Some(&noise)).unwrap()
+        })
+    };
+    let (f32_chunk, bf16_chunk) = (predict(None), predict(Some(Kind::BFloat16)));
+    let scale = f32_chunk.iter().fold(0f32, |m, v| m.max(v.abs()));
+    let diff = f32_chunk
+        .iter()
+        .zip(&bf16_chunk)
+        .fold(0f32, |m, (a, b)| m.max((a - b).abs()));
+    assert!(
+        diff < 0.02 * scale,
+        "bf16 chunk off by {diff} (scale {scale})"
+    );
+    assert!(diff > 0.0, "bf16 changed nothing: were the products cast?");
+    let mut trainer = Trainer::new(
+        &policy.head,
+        TrainConfig {
+            steps: 2,
+            warmup_frac: 0.0,
+            precision: gaze2act_policy::train::Precision::Bf16,
+            ..TrainConfig::default()
+        },
+    )
+    .unwrap();
+    let before: f64 = f64::try_from(
+        policy
+            .head
+            .var_store()
+            .variables()
+            .values()
+            .map(|t| t.detach().abs().sum(Kind::Float))
+            .fold(Tensor::from(0f32), |a, b| a + b),
+    )
+    .unwrap();
+    assert!(
+        trainer
+            .step_demonstrations(&policy, &batch)
+            .unwrap()
+            .is_finite()
+    );
+    let kinds: Vec<Kind> = policy
+        .head
+        .var_store()
+        .variables()
+        .values()
+        .map(Tensor::kind)
+        .collect();
+    assert!(
+        kinds.iter().all(|k| *k == Kind::Float),
+        "parameters left float32"
+    );
+    let after: f64 = f64::try_from(
+        policy
+            .head
+            .var_store()
+            .variables()
+            .values()
+            .map(|t| t.detach().abs().sum(Kind::Float))
+            .fold(Tensor::from(0f32), |a, b| a + b),
+    )
+    .unwrap();
+    assert_ne!(before, after, "the bf16 step did not move the parameters");
 }
