@@ -92,3 +92,39 @@ fn bench_policy_prints_one_timing_line() -> Result<()> {
     );
     Ok(())
 }
+
+#[test]
+fn a_training_config_is_a_policy_config_too() -> Result<()> {
+    // `policy info` and `bench policy` read `gaze2act train`'s configs (their `dataset` aside).
+    let out = policy_info(&["--config", "configs/train-sim-reach.yml"])?;
+    ensure!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let json: Value = serde_json::from_slice(&out.stdout)?;
+    let total = json["total"].as_i64().context("total")?;
+    ensure!(
+        total > 0 && total < 10_000_000,
+        "the tiny training preset: {json}"
+    );
+    let bench = Command::new(binary("gaze2act")?)
+        .args([
+            "bench",
+            "policy",
+            "--config",
+            "configs/train-sim-reach.yml",
+            "--iters",
+            "2",
+            "--warmup",
+            "0",
+        ])
+        .current_dir(repo_root())
+        .output()?;
+    ensure!(
+        bench.status.success(),
+        "{}",
+        String::from_utf8_lossy(&bench.stderr)
+    );
+    Ok(())
+}

@@ -5,7 +5,7 @@ use std::path::PathBuf;
 
 use anyhow::{Result, bail};
 use clap::Args;
-use gaze2act_policy::{ActionHead, ActionHeadConfig, Conditioning, GazeInput, PolicyConfig};
+use gaze2act_policy::{ActionHead, ActionHeadConfig, Conditioning, GazeInput};
 use tch::{Device, Kind, Tensor};
 
 use crate::bench_timing::{report, time_stage_warm};
@@ -41,7 +41,7 @@ pub struct PolicyBenchArgs {
 
 pub fn run(args: PolicyBenchArgs) -> Result<()> {
     let config = match &args.config {
-        Some(path) => PolicyConfig::from_yaml_file(path)?.action_head,
+        Some(path) => crate::policy_cmd::read_config(path)?.0.action_head,
         None => match args.preset.as_str() {
             "small" => ActionHeadConfig::small(),
             "n1_5" => ActionHeadConfig::n1_5(),

@@ -2,7 +2,7 @@
 
 use std::path::PathBuf;
 
-use anyhow::Result;
+use anyhow::{Context, Result, bail};
 use clap::{Args, Subcommand};
 use gaze2act_policy::{ActionHead, Materialize, PolicyConfig, checkpoint};
 
@@ -40,7 +40,7 @@ pub fn run(args: PolicyArgs) -> Result<()> {
 
 fn info(path: Option<PathBuf>) -> Result<()> {
     let config = match &path {
-        Some(p) => PolicyConfig::from_yaml_file(p)?,
+        Some(p) => read_config(p)?.0,
         None => PolicyConfig::default(),
     };
     let head = ActionHead::build(
@@ -59,4 +59,28 @@ fn info(path: Option<PathBuf>) -> Result<()> {
     });
     println!("{out}");
     Ok(())
+}
+
+/// Reads a policy config (`configs/policy.yml`) or a training config (the same plus a
+/// `dataset` section, returned as it is), so that `policy info`, `bench policy` and `train`
+/// take the same files.
+pub(crate) fn read_config(
+    path: &std::path::Path,
+) -> Result<(PolicyConfig, Option<serde_yaml::Value>)> {
+    let text =
+        std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+    split_config(&text).with_context(|| format!("in {}", path.display()))
+}
+
+fn split_config(text: &str) -> Result<(PolicyConfig, Option<serde_yaml::Value>)> {
+    let mut root: serde_yaml::Value = serde_yaml::from_str(text)?;
+    if root.is_null() {
+        root = serde_yaml::Value::Mapping(Default::default());
+    }
+    let Some(map) = root.as_mapping_mut() else {
+        bail!("expected a mapping of sections (action_head, inputs, train, dataset)");
+    };
+    let dataset = map.remove("dataset");
+    let policy = PolicyConfig::from_yaml_str(&serde_yaml::to_string(&root)?)?;
+    Ok((policy, dataset))
 }

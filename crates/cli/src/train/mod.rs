@@ -102,10 +102,11 @@ struct EvalReport {
 }
 
 pub fn run(args: TrainArgs) -> Result<()> {
-    let text = std::fs::read_to_string(&args.config)
-        .with_context(|| format!("reading {}", args.config.display()))?;
-    let (mut policy_config, dataset) =
-        parse_config(&text).with_context(|| format!("in {}", args.config.display()))?;
+    let (mut policy_config, dataset) = crate::policy_cmd::read_config(&args.config)?;
+    let dataset: DatasetConfig = serde_yaml::from_value(dataset.context(
+        "no `dataset` section: say `dataset: { source: sim_reach }` or `{ source: recordings, paths: [...] }`",
+    )?)
+    .with_context(|| format!("{}: dataset", args.config.display()))?;
     if let Some(steps) = args.steps {
         policy_config.train.steps = steps;
     }
@@ -206,20 +207,6 @@ pub fn run(args: TrainArgs) -> Result<()> {
     std::fs::write(args.out.join("report.json"), &line)?;
     println!("{line}");
     Ok(())
-}
-
-/// Splits the file into the policy config and the `dataset` section.
-fn parse_config(text: &str) -> Result<(PolicyConfig, DatasetConfig)> {
-    let mut root: serde_yaml::Value = serde_yaml::from_str(text)?;
-    let Some(map) = root.as_mapping_mut() else {
-        bail!("expected a mapping with a `dataset` section");
-    };
-    let dataset = map
-        .remove("dataset")
-        .context("no `dataset` section: say `dataset: { source: sim_reach }` or `{ source: recordings, paths: [...] }`")?;
-    let dataset: DatasetConfig = serde_yaml::from_value(dataset).context("dataset")?;
-    let policy = PolicyConfig::from_yaml_str(&serde_yaml::to_string(&root)?)?;
-    Ok((policy, dataset))
 }
 
 fn load_data(
