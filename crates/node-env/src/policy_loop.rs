@@ -51,6 +51,36 @@ pub struct LoopConfig {
     pub max_skew: Duration,
 }
 
+/// The `env:` settings both policy stages take: `INSTRUCTION` (default "pick up the object"),
+/// `DT` (seconds between a chunk's steps, 1/30), `JOINT_LIMIT` (the ± range in radians a chunk
+/// declares when nothing better is known, π) and `MAX_SKEW_MS` (200).
+#[derive(Debug, Clone)]
+pub struct StageEnv {
+    pub policy_loop: LoopConfig,
+    pub dt: f64,
+    pub joint_limit: f32,
+}
+
+impl StageEnv {
+    pub fn from_lookup(get: &impl Fn(&str) -> Option<String>) -> anyhow::Result<Self> {
+        let num = |name: &str, default: f64| -> anyhow::Result<f64> {
+            let v = get(name).map_or(Ok(default), |v| crate::parse(name, &v))?;
+            if !(v.is_finite() && v > 0.0) {
+                anyhow::bail!("env {name}={v} must be a positive number");
+            }
+            Ok(v)
+        };
+        Ok(Self {
+            policy_loop: LoopConfig {
+                instruction: get("INSTRUCTION").unwrap_or_else(|| "pick up the object".into()),
+                max_skew: Duration::from_secs_f64(num("MAX_SKEW_MS", 200.0)? / 1e3),
+            },
+            dt: num("DT", 1.0 / 30.0)?,
+            joint_limit: num("JOINT_LIMIT", std::f64::consts::PI)? as f32,
+        })
+    }
+}
+
 /// Runs until `Stop`, the end of the event stream, or `prompted_image` closing.
 pub fn run(
     mut node: DoraNode,

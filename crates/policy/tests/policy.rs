@@ -202,6 +202,14 @@ fn training_steps_reach_the_backbone_and_the_object_encoder_and_ranges_map_back(
     }
 }
 
+/// Sum of |w| over every parameter: changes when any of them moves.
+fn parameter_mass(policy: &Policy) -> f64 {
+    let vars = policy.head.var_store().variables();
+    vars.values()
+        .map(|t| f64::try_from(t.detach().abs().sum(Kind::Float)).unwrap())
+        .sum()
+}
+
 #[test]
 fn bf16_matrix_products_keep_the_chunk_and_train_the_f32_parameters() {
     let demos: Vec<Demonstration> = (0..4)
@@ -245,16 +253,7 @@ fn bf16_matrix_products_keep_the_chunk_and_train_the_f32_parameters() {
         },
     )
     .unwrap();
-    let before: f64 = f64::try_from(
-        policy
-            .head
-            .var_store()
-            .variables()
-            .values()
-            .map(|t| t.detach().abs().sum(Kind::Float))
-            .fold(Tensor::from(0f32), |a, b| a + b),
-    )
-    .unwrap();
+    let before = parameter_mass(&policy);
     assert!(
         trainer
             .step_demonstrations(&policy, &batch)
@@ -272,15 +271,6 @@ fn bf16_matrix_products_keep_the_chunk_and_train_the_f32_parameters() {
         kinds.iter().all(|k| *k == Kind::Float),
         "parameters left float32"
     );
-    let after: f64 = f64::try_from(
-        policy
-            .head
-            .var_store()
-            .variables()
-            .values()
-            .map(|t| t.detach().abs().sum(Kind::Float))
-            .fold(Tensor::from(0f32), |a, b| a + b),
-    )
-    .unwrap();
+    let after = parameter_mass(&policy);
     assert_ne!(before, after, "the bf16 step did not move the parameters");
 }

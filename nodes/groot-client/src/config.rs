@@ -2,8 +2,8 @@
 
 use std::time::Duration;
 
-use anyhow::bail;
 use gaze2act_groot_client::ClientConfig;
+use gaze2act_node_env::policy_loop::StageEnv;
 use gaze2act_node_env::{parse, var};
 
 #[derive(Debug, Clone)]
@@ -11,52 +11,28 @@ pub struct NodeConfig {
     /// Env `HOST` (default 127.0.0.1), `PORT` (5555), `TIMEOUT_MS` (15000), `RETRIES` (1),
     /// `API_TOKEN` (none).
     pub client: ClientConfig,
-    /// Env `INSTRUCTION`: the task description sent until an `instruction` input replaces it.
-    pub instruction: String,
-    /// Env `DT`: seconds between the chunk's steps (the served policy's control period),
-    /// default 1/30.
-    pub dt: f64,
-    /// Env `JOINT_LIMIT`: the ± range (radians) the chunk declares for every joint, default π;
-    /// the actuator clamps to the robot's real limits.
-    pub joint_limit: f32,
-    /// Env `MAX_SKEW_MS`: frame and state stamps further apart than this are not one
-    /// observation (default 200).
-    pub max_skew: Duration,
+    /// Env `INSTRUCTION` (the task description sent until an `instruction` input replaces
+    /// it), `DT` (the served policy's control period), `JOINT_LIMIT` (the ± range every joint
+    /// of a chunk declares; the actuator clamps to the robot's real limits), `MAX_SKEW_MS`.
+    pub stage: StageEnv,
 }
 
 impl NodeConfig {
-    pub fn policy_loop(&self) -> gaze2act_node_env::policy_loop::LoopConfig {
-        gaze2act_node_env::policy_loop::LoopConfig {
-            instruction: self.instruction.clone(),
-            max_skew: self.max_skew,
-        }
-    }
-
     pub fn from_env() -> anyhow::Result<Self> {
         Self::from_lookup(var)
     }
 
     pub fn from_lookup(get: impl Fn(&str) -> Option<String>) -> anyhow::Result<Self> {
-        let num = |name: &str, default: f64| -> anyhow::Result<f64> {
-            get(name).map_or(Ok(default), |v| parse(name, &v))
-        };
         let defaults = ClientConfig::default();
         let port: u16 = get("PORT").map_or(Ok(defaults.port), |v| parse("PORT", &v))?;
-        let timeout_ms = num("TIMEOUT_MS", defaults.timeout.as_millis() as f64)?;
-        let retries: u32 = get("RETRIES").map_or(Ok(defaults.retries), |v| parse("RETRIES", &v))?;
-        let dt = num("DT", 1.0 / 30.0)?;
-        let joint_limit = num("JOINT_LIMIT", std::f64::consts::PI)?;
-        let max_skew_ms = num("MAX_SKEW_MS", 200.0)?;
-        for (name, v) in [
-            ("TIMEOUT_MS", timeout_ms),
-            ("DT", dt),
-            ("JOINT_LIMIT", joint_limit),
-            ("MAX_SKEW_MS", max_skew_ms),
-        ] {
-            if !(v.is_finite() && v > 0.0) {
-                bail!("env {name}={v} must be a positive number");
-            }
+        let timeout_ms: f64 = get("TIMEOUT_MS")
+            .map_or(Ok(defaults.timeout.as_millis() as f64), |v| {
+                parse("TIMEOUT_MS", &v)
+            })?;
+        if !(timeout_ms.is_finite() && timeout_ms > 0.0) {
+            anyhow::bail!("env TIMEOUT_MS={timeout_ms} must be a positive number");
         }
+        let retries: u32 = get("RETRIES").map_or(Ok(defaults.retries), |v| parse("RETRIES", &v))?;
         Ok(Self {
             client: ClientConfig {
                 host: get("HOST").unwrap_or(defaults.host),
@@ -65,10 +41,7 @@ impl NodeConfig {
                 retries,
                 api_token: get("API_TOKEN"),
             },
-            instruction: get("INSTRUCTION").unwrap_or_else(|| "pick up the object".into()),
-            dt,
-            joint_limit: joint_limit as f32,
-            max_skew: Duration::from_secs_f64(max_skew_ms / 1e3),
+            stage: StageEnv::from_lookup(&get)?,
         })
     }
 }
@@ -82,6 +55,7 @@ mod tests {
         let c = NodeConfig::from_lookup(|_| None)?;
         assert_eq!((c.client.port, c.client.retries), (5555, 1));
         assert_eq!(c.client.timeout, Duration::from_secs(15));
+        assert_eq!(c.stage.policy_loop.max_skew, Duration::from_millis(200));
         let c = NodeConfig::from_lookup(|n| (n == "PORT").then(|| "6000".into()))?;
         assert_eq!(c.client.port, 6000);
         let err = NodeConfig::from_lookup(|n| (n == "DT").then(|| "-1".into())).unwrap_err();

@@ -11,5 +11,5 @@ fn main() -> anyhow::Result<()> {
     let config = config::NodeConfig::from_env()?;
     let mut source = run::GrootSource::new(&config)?;
     let (node, events) = gaze2act_node_env::init_node()?;
-    gaze2act_node_env::policy_loop::run(node, events, &config.policy_loop(), &mut source)
+    gaze2act_node_env::policy_loop::run(node, events, &config.stage.policy_loop, &mut source)
 }

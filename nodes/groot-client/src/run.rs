@@ -40,9 +40,9 @@ impl ChunkSource for GrootSource {
         let d = self.layout.dim();
         let info = ChunkInfo {
             layout: self.layout.clone(),
-            lower: vec![-self.config.joint_limit; d],
-            upper: vec![self.config.joint_limit; d],
-            dt: self.config.dt,
+            lower: vec![-self.config.stage.joint_limit; d],
+            upper: vec![self.config.stage.joint_limit; d],
+            dt: self.config.stage.dt,
             stamp_ns: o.frame.stamp_ns,
         };
         Ok(g1::action_chunk(&reply, &info)?)

@@ -1,10 +1,9 @@
 //! The node's `env:` settings.
 
 use std::path::PathBuf;
-use std::time::Duration;
 
 use anyhow::{Context, bail};
-use gaze2act_node_env::policy_loop::LoopConfig;
+use gaze2act_node_env::policy_loop::StageEnv;
 use gaze2act_node_env::{parse, var};
 
 #[derive(Debug, Clone)]
@@ -14,13 +13,9 @@ pub struct NodeConfig {
     pub checkpoint: PathBuf,
     /// Env `DEVICE`: `cpu` (default), `cuda` or `cuda:N`.
     pub device: tch::Device,
-    /// Env `INSTRUCTION` (default "pick up the object") and `MAX_SKEW_MS` (200).
-    pub policy_loop: LoopConfig,
-    /// Env `DT`: seconds between the chunk's steps, default 1/30.
-    pub dt: f64,
-    /// Env `JOINT_LIMIT`: the ± range (radians) a chunk declares when the checkpoint has no
-    /// measured action ranges, default π.
-    pub joint_limit: f32,
+    /// Env `INSTRUCTION`, `DT`, `MAX_SKEW_MS`, and `JOINT_LIMIT` (the ± range a chunk declares
+    /// when the checkpoint has no measured action ranges).
+    pub stage: StageEnv,
     /// Env `NOISE_SEED`: every chunk starts from the same noise (reproducible runs and
     /// ablations); unset, each chunk draws its own.
     pub noise_seed: Option<i64>,
@@ -32,9 +27,6 @@ impl NodeConfig {
     }
 
     pub fn from_lookup(get: impl Fn(&str) -> Option<String>) -> anyhow::Result<Self> {
-        let num = |name: &str, default: f64| -> anyhow::Result<f64> {
-            get(name).map_or(Ok(default), |v| parse(name, &v))
-        };
         let checkpoint = get("CHECKPOINT").map(PathBuf::from).context(
             "env CHECKPOINT is not set: point it at the checkpoint folder `gaze2act train --out DIR` wrote (DIR/checkpoint)",
         )?;
@@ -46,27 +38,10 @@ impl NodeConfig {
                 None => bail!("env DEVICE={other:?}: use cpu, cuda or cuda:N"),
             },
         };
-        let dt = num("DT", 1.0 / 30.0)?;
-        let joint_limit = num("JOINT_LIMIT", std::f64::consts::PI)?;
-        let max_skew_ms = num("MAX_SKEW_MS", 200.0)?;
-        for (name, v) in [
-            ("DT", dt),
-            ("JOINT_LIMIT", joint_limit),
-            ("MAX_SKEW_MS", max_skew_ms),
-        ] {
-            if !(v.is_finite() && v > 0.0) {
-                bail!("env {name}={v} must be a positive number");
-            }
-        }
         Ok(Self {
             checkpoint,
             device,
-            policy_loop: LoopConfig {
-                instruction: get("INSTRUCTION").unwrap_or_else(|| "pick up the object".into()),
-                max_skew: Duration::from_secs_f64(max_skew_ms / 1e3),
-            },
-            dt,
-            joint_limit: joint_limit as f32,
+            stage: StageEnv::from_lookup(&get)?,
             noise_seed: get("NOISE_SEED")
                 .map(|v| parse("NOISE_SEED", &v))
                 .transpose()?,

@@ -38,8 +38,8 @@ impl PolicySource {
         let (lower, upper) = match &policy.config.normalization {
             Some(n) => (n.action.min.clone(), n.action.max.clone()),
             None => (
-                vec![-config.joint_limit; joints],
-                vec![config.joint_limit; joints],
+                vec![-config.stage.joint_limit; joints],
+                vec![config.stage.joint_limit; joints],
             ),
         };
         tracing::info!(
@@ -55,7 +55,7 @@ impl PolicySource {
             layout,
             lower,
             upper,
-            dt: config.dt,
+            dt: config.stage.dt,
             noise_seed: config.noise_seed,
         })
     }
