@@ -1,0 +1,208 @@
+//! The G1's (`unitree_hg`) low-level command: 35 motor slots (0–28 the 29-DoF body, 29: on
+//! `rt/arm_sdk` the blend weight in `q`), a mode pair copied from the robot's lowstate, and
+//! Unitree's CRC.
+
+use crate::CdrError;
+use crate::crc::unitree_crc;
+
+/// Motor slots in a `LowCmd_`.
+pub const MOTORS: usize = 35;
+
+/// `unitree_hg::msg::dds_::MotorCmd_`: one joint's PD target.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct MotorCmd {
+    /// 1: enabled (PD active), 0: off.
+    pub mode: u8,
+    /// Target position (rad) and velocity (rad/s).
+    pub q: f32,
+    pub dq: f32,
+    /// Feed-forward torque (N·m).
+    pub tau: f32,
+    pub kp: f32,
+    pub kd: f32,
+    pub reserve: u32,
+}
+
+/// `unitree_hg::msg::dds_::LowCmd_`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LowCmd {
+    pub mode_pr: u8,
+    pub mode_machine: u8,
+    pub motor_cmd: [MotorCmd; MOTORS],
+    pub reserve: [u32; 4],
+    pub crc: u32,
+}
+
+impl Default for LowCmd {
+    fn default() -> Self {
+        Self {
+            mode_pr: 0,
+            mode_machine: 0,
+            motor_cmd: [MotorCmd::default(); MOTORS],
+            reserve: [0; 4],
+            crc: 0,
+        }
+    }
+}
+
+/// The DDS type name (`module::…::Type_`).
+pub const LOW_CMD_TYPE: &str = "unitree_hg::msg::dds_::LowCmd_";
+/// XCDR1 little-endian encapsulation header.
+const CDR_LE: [u8; 4] = [0x00, 0x01, 0x00, 0x00];
+/// The CDR body: 2 mode bytes, then per motor its mode byte, 3 bytes of alignment (the body's
+/// offsets are 2 + 28·i, so `q` lands on 4 + 28·i) and 6 words; the last motor ends at 982,
+/// then the reserve words and the crc from 984.
+const LOW_CMD_CDR_BODY: usize = 1000;
+/// `sizeof(LowCmd_)` in C: 2 mode bytes + 2 of padding, 35 × 28, 5 words.
+pub const LOW_CMD_C_SIZE: usize = 1004;
+
+/// Little-endian writer of a CDR body, aligning each primitive to its size from the body's
+/// start (XCDR1).
+struct CdrWriter {
+    bytes: Vec<u8>,
+}
+
+impl CdrWriter {
+    fn align(&mut self, to: usize) {
+        while !self.bytes.len().is_multiple_of(to) {
+            self.bytes.push(0);
+        }
+    }
+    fn u8(&mut self, v: u8) {
+        self.bytes.push(v);
+    }
+    fn u32(&mut self, v: u32) {
+        self.align(4);
+        self.bytes.extend_from_slice(&v.to_le_bytes());
+    }
+    fn f32(&mut self, v: f32) {
+        self.u32(v.to_bits());
+    }
+}
+
+/// Little-endian reader matching [`CdrWriter`].
+struct CdrReader<'a> {
+    bytes: &'a [u8],
+    at: usize,
+}
+
+impl CdrReader<'_> {
+    fn u8(&mut self) -> u8 {
+        let v = self.bytes[self.at];
+        self.at += 1;
+        v
+    }
+    fn u32(&mut self) -> u32 {
+        self.at = self.at.next_multiple_of(4);
+        let b = &self.bytes[self.at..self.at + 4];
+        self.at += 4;
+        u32::from_le_bytes([b[0], b[1], b[2], b[3]])
+    }
+    fn f32(&mut self) -> f32 {
+        f32::from_bits(self.u32())
+    }
+}
+
+impl LowCmd {
+    /// The DDS sample: encapsulation header and XCDR1 body (1004 bytes).
+    pub fn to_cdr(&self) -> Vec<u8> {
+        let mut w = CdrWriter {
+            bytes: Vec::with_capacity(LOW_CMD_CDR_BODY),
+        };
+        w.u8(self.mode_pr);
+        w.u8(self.mode_machine);
+        for m in &self.motor_cmd {
+            w.u8(m.mode);
+            for v in [m.q, m.dq, m.tau, m.kp, m.kd] {
+                w.f32(v);
+            }
+            w.u32(m.reserve);
+        }
+        for v in self.reserve {
+            w.u32(v);
+        }
+        w.u32(self.crc);
+        debug_assert_eq!(w.bytes.len(), LOW_CMD_CDR_BODY);
+        let mut sample = CDR_LE.to_vec();
+        sample.extend(w.bytes);
+        sample
+    }
+
+    /// Decodes a DDS sample written by [`LowCmd::to_cdr`] or by Unitree's SDK.
+    pub fn from_cdr(sample: &[u8]) -> Result<Self, CdrError> {
+        const KIND: &str = "LowCmd_";
+        if sample.len() != CDR_LE.len() + LOW_CMD_CDR_BODY {
+            return Err(CdrError::Length {
+                kind: KIND,
+                found: sample.len(),
+                expected: CDR_LE.len() + LOW_CMD_CDR_BODY,
+            });
+        }
+        if sample[..2] != CDR_LE[..2] {
+            return Err(CdrError::Encapsulation {
+                kind: KIND,
+                found: [sample[0], sample[1]],
+            });
+        }
+        let mut r = CdrReader {
+            bytes: &sample[CDR_LE.len()..],
+            at: 0,
+        };
+        let mut cmd = Self {
+            mode_pr: r.u8(),
+            mode_machine: r.u8(),
+            ..Self::default()
+        };
+        for m in &mut cmd.motor_cmd {
+            *m = MotorCmd {
+                mode: r.u8(),
+                q: r.f32(),
+                dq: r.f32(),
+                tau: r.f32(),
+                kp: r.f32(),
+                kd: r.f32(),
+                reserve: r.u32(),
+            };
+        }
+        for v in &mut cmd.reserve {
+            *v = r.u32();
+        }
+        cmd.crc = r.u32();
+        Ok(cmd)
+    }
+
+    /// The message as the C struct lays it out (what Unitree's CRC reads).
+    pub fn c_image(&self) -> [u8; LOW_CMD_C_SIZE] {
+        let mut image = [0u8; LOW_CMD_C_SIZE];
+        image[0] = self.mode_pr;
+        image[1] = self.mode_machine;
+        let mut at = 4;
+        fn put(image: &mut [u8; LOW_CMD_C_SIZE], at: &mut usize, word: u32) {
+            image[*at..*at + 4].copy_from_slice(&word.to_le_bytes());
+            *at += 4;
+        }
+        for m in &self.motor_cmd {
+            image[at] = m.mode;
+            at += 4;
+            for v in [m.q, m.dq, m.tau, m.kp, m.kd] {
+                put(&mut image, &mut at, v.to_bits());
+            }
+            put(&mut image, &mut at, m.reserve);
+        }
+        for v in self.reserve {
+            put(&mut image, &mut at, v);
+        }
+        put(&mut image, &mut at, self.crc);
+        image
+    }
+
+    /// Unitree's CRC of this command (the `crc` field itself is not covered).
+    pub fn compute_crc(&self) -> u32 {
+        unitree_crc(&self.c_image())
+    }
+
+    /// Sets `crc` to [`LowCmd::compute_crc`]: call last, after every other field.
+    pub fn seal(&mut self) {
+        self.crc = self.compute_crc();
+    }
+}
