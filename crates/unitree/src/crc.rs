@@ -9,7 +9,10 @@ const MPEG2: crc::Crc<u32> = crc::Crc::<u32>::new(&crc::CRC_32_MPEG_2);
 ///
 /// `image.len()` must be a multiple of 4 (C structs of 4-byte members are).
 pub fn unitree_crc(image: &[u8]) -> u32 {
-    debug_assert!(image.len().is_multiple_of(4), "C-struct images are whole words");
+    debug_assert!(
+        image.len().is_multiple_of(4),
+        "C-struct images are whole words"
+    );
     let words = image.len() / 4 - 1;
     let mut digest = MPEG2.digest();
     for word in image.chunks_exact(4).take(words) {

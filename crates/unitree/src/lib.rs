@@ -1,7 +1,8 @@
 //! Unitree SDK2's messages for the G1, as the robot reads them off DDS.
 //!
 //! - [`hg`]: `unitree_hg::msg::dds_::LowCmd_` and `MotorCmd_` (what `rt/lowcmd` and
-//!   `rt/arm_sdk` carry), with their XCDR1 little-endian encoding (the DDS sample) and the
+//!   `rt/arm_sdk` carry) and `LowState_` (`rt/lowstate`), with their XCDR1 little-endian
+//!   encoding (the DDS sample) and the
 //!   C-struct image Unitree's CRC is computed over. The two differ: CDR aligns each member to its
 //!   own size from the start of the body, the C compiler pads the struct to 4-byte members.
 //! - [`crc`]: Unitree's CRC.
@@ -10,6 +11,7 @@
 //! crate is what both it and the simulated robot agree on, tested byte-exact against Unitree's
 //! own Python SDK (`tests/fixtures`).
 
+mod cdr;
 pub mod crc;
 pub mod hg;
 

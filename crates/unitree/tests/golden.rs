@@ -2,7 +2,7 @@
 //! unitree_sdk2py 1.0.3 (cyclonedds 11.0.1) with `fixtures/make_fixtures.py`.
 
 use gaze2act_unitree::CdrError;
-use gaze2act_unitree::hg::{LowCmd, MOTORS, MotorCmd};
+use gaze2act_unitree::hg::{ImuState, LowCmd, LowState, MOTORS, MotorCmd, MotorState};
 use serde_json::Value;
 
 fn fixtures() -> std::path::PathBuf {
@@ -85,4 +85,94 @@ fn truncated_or_foreign_samples_are_named_errors() {
     big_endian[1] = 0x00;
     let err = LowCmd::from_cdr(&big_endian).unwrap_err();
     assert!(err.to_string().contains("little-endian"), "{err}");
+}
+
+fn f32s(v: &Value) -> Vec<f32> {
+    v.as_array()
+        .expect("array")
+        .iter()
+        .map(|x| x.as_f64().expect("number") as f32)
+        .collect()
+}
+
+fn u32s<const N: usize>(v: &Value) -> [u32; N] {
+    let items: Vec<u32> = v
+        .as_array()
+        .expect("array")
+        .iter()
+        .map(|x| x.as_u64().expect("integer") as u32)
+        .collect();
+    items.try_into().expect("length")
+}
+
+fn golden_state() -> (LowState, Vec<u8>) {
+    let cdr = std::fs::read(fixtures().join("hg_lowstate.cdr")).expect("fixture");
+    let j: Value = serde_json::from_str(
+        &std::fs::read_to_string(fixtures().join("hg_lowstate.json")).expect("fixture"),
+    )
+    .expect("fixture JSON");
+    let int = |v: &Value| v.as_i64().expect("integer");
+    let imu = &j["imu_state"];
+    let mut s = LowState {
+        version: u32s(&j["version"]),
+        mode_pr: int(&j["mode_pr"]) as u8,
+        mode_machine: int(&j["mode_machine"]) as u8,
+        tick: int(&j["tick"]) as u32,
+        imu_state: ImuState {
+            quaternion: f32s(&imu["quaternion"]).try_into().expect("4"),
+            gyroscope: f32s(&imu["gyroscope"]).try_into().expect("3"),
+            accelerometer: f32s(&imu["accelerometer"]).try_into().expect("3"),
+            rpy: f32s(&imu["rpy"]).try_into().expect("3"),
+            temperature: int(&imu["temperature"]) as i16,
+        },
+        reserve: u32s(&j["reserve"]),
+        crc: int(&j["crc"]) as u32,
+        ..LowState::default()
+    };
+    for (m, v) in s
+        .motor_state
+        .iter_mut()
+        .zip(j["motor_state"].as_array().expect("motors"))
+    {
+        let num = |k: &str| v[k].as_f64().expect("number") as f32;
+        let temps: Vec<i16> = v["temperature"]
+            .as_array()
+            .expect("temperature")
+            .iter()
+            .map(|t| int(t) as i16)
+            .collect();
+        *m = MotorState {
+            mode: int(&v["mode"]) as u8,
+            q: num("q"),
+            dq: num("dq"),
+            ddq: num("ddq"),
+            tau_est: num("tau_est"),
+            temperature: [temps[0], temps[1]],
+            vol: num("vol"),
+            sensor: u32s(&v["sensor"]),
+            motorstate: int(&v["motorstate"]) as u32,
+            reserve: u32s(&v["reserve"]),
+        };
+    }
+    for (b, v) in s
+        .wireless_remote
+        .iter_mut()
+        .zip(j["wireless_remote"].as_array().expect("remote"))
+    {
+        *b = int(v) as u8;
+    }
+    (s, cdr)
+}
+
+#[test]
+fn low_state_decodes_and_checks_as_unitrees_sdk_writes_it() {
+    let (state, cdr) = golden_state();
+    assert_eq!(state.to_cdr(), cdr, "CDR sample differs from cyclonedds'");
+    let decoded = LowState::from_cdr(&cdr).expect("decodes");
+    assert_eq!(decoded, state);
+    assert!(decoded.crc_ok(), "Unitree's CRC is {:#010x}", state.crc);
+    let mut corrupt = cdr.clone();
+    corrupt[500] ^= 0x40;
+    assert!(!LowState::from_cdr(&corrupt).expect("decodes").crc_ok());
+    assert!(LowState::from_cdr(&cdr[..2000]).is_err());
 }

@@ -1,8 +1,9 @@
-//! The G1's (`unitree_hg`) low-level command: 35 motor slots (0–28 the 29-DoF body, 29: on
+//! `LowCmd_`: the G1's low-level command, 35 motor slots (0–28 the 29-DoF body, 29: on
 //! `rt/arm_sdk` the blend weight in `q`), a mode pair copied from the robot's lowstate, and
 //! Unitree's CRC.
 
 use crate::CdrError;
+use crate::cdr::{CImage, CdrReader, CdrWriter};
 use crate::crc::unitree_crc;
 
 /// Motor slots in a `LowCmd_`.
@@ -47,8 +48,6 @@ impl Default for LowCmd {
 
 /// The DDS type name (`module::…::Type_`).
 pub const LOW_CMD_TYPE: &str = "unitree_hg::msg::dds_::LowCmd_";
-/// XCDR1 little-endian encapsulation header.
-const CDR_LE: [u8; 4] = [0x00, 0x01, 0x00, 0x00];
 /// The CDR body: 2 mode bytes, then per motor its mode byte, 3 bytes of alignment (the body's
 /// offsets are 2 + 28·i, so `q` lands on 4 + 28·i) and 6 words; the last motor ends at 982,
 /// then the reserve words and the crc from 984.
@@ -56,59 +55,10 @@ const LOW_CMD_CDR_BODY: usize = 1000;
 /// `sizeof(LowCmd_)` in C: 2 mode bytes + 2 of padding, 35 × 28, 5 words.
 pub const LOW_CMD_C_SIZE: usize = 1004;
 
-/// Little-endian writer of a CDR body, aligning each primitive to its size from the body's
-/// start (XCDR1).
-struct CdrWriter {
-    bytes: Vec<u8>,
-}
-
-impl CdrWriter {
-    fn align(&mut self, to: usize) {
-        while !self.bytes.len().is_multiple_of(to) {
-            self.bytes.push(0);
-        }
-    }
-    fn u8(&mut self, v: u8) {
-        self.bytes.push(v);
-    }
-    fn u32(&mut self, v: u32) {
-        self.align(4);
-        self.bytes.extend_from_slice(&v.to_le_bytes());
-    }
-    fn f32(&mut self, v: f32) {
-        self.u32(v.to_bits());
-    }
-}
-
-/// Little-endian reader matching [`CdrWriter`].
-struct CdrReader<'a> {
-    bytes: &'a [u8],
-    at: usize,
-}
-
-impl CdrReader<'_> {
-    fn u8(&mut self) -> u8 {
-        let v = self.bytes[self.at];
-        self.at += 1;
-        v
-    }
-    fn u32(&mut self) -> u32 {
-        self.at = self.at.next_multiple_of(4);
-        let b = &self.bytes[self.at..self.at + 4];
-        self.at += 4;
-        u32::from_le_bytes([b[0], b[1], b[2], b[3]])
-    }
-    fn f32(&mut self) -> f32 {
-        f32::from_bits(self.u32())
-    }
-}
-
 impl LowCmd {
     /// The DDS sample: encapsulation header and XCDR1 body (1004 bytes).
     pub fn to_cdr(&self) -> Vec<u8> {
-        let mut w = CdrWriter {
-            bytes: Vec::with_capacity(LOW_CMD_CDR_BODY),
-        };
+        let mut w = CdrWriter::with_capacity(LOW_CMD_CDR_BODY);
         w.u8(self.mode_pr);
         w.u8(self.mode_machine);
         for m in &self.motor_cmd {
@@ -122,32 +72,12 @@ impl LowCmd {
             w.u32(v);
         }
         w.u32(self.crc);
-        debug_assert_eq!(w.bytes.len(), LOW_CMD_CDR_BODY);
-        let mut sample = CDR_LE.to_vec();
-        sample.extend(w.bytes);
-        sample
+        w.finish(LOW_CMD_CDR_BODY)
     }
 
     /// Decodes a DDS sample written by [`LowCmd::to_cdr`] or by Unitree's SDK.
     pub fn from_cdr(sample: &[u8]) -> Result<Self, CdrError> {
-        const KIND: &str = "LowCmd_";
-        if sample.len() != CDR_LE.len() + LOW_CMD_CDR_BODY {
-            return Err(CdrError::Length {
-                kind: KIND,
-                found: sample.len(),
-                expected: CDR_LE.len() + LOW_CMD_CDR_BODY,
-            });
-        }
-        if sample[..2] != CDR_LE[..2] {
-            return Err(CdrError::Encapsulation {
-                kind: KIND,
-                found: [sample[0], sample[1]],
-            });
-        }
-        let mut r = CdrReader {
-            bytes: &sample[CDR_LE.len()..],
-            at: 0,
-        };
+        let mut r = CdrReader::new("LowCmd_", sample, LOW_CMD_CDR_BODY)?;
         let mut cmd = Self {
             mode_pr: r.u8(),
             mode_machine: r.u8(),
@@ -173,27 +103,23 @@ impl LowCmd {
 
     /// The message as the C struct lays it out (what Unitree's CRC reads).
     pub fn c_image(&self) -> [u8; LOW_CMD_C_SIZE] {
-        let mut image = [0u8; LOW_CMD_C_SIZE];
-        image[0] = self.mode_pr;
-        image[1] = self.mode_machine;
-        let mut at = 4;
-        fn put(image: &mut [u8; LOW_CMD_C_SIZE], at: &mut usize, word: u32) {
-            image[*at..*at + 4].copy_from_slice(&word.to_le_bytes());
-            *at += 4;
-        }
+        let mut c = CImage::<LOW_CMD_C_SIZE>::new();
+        c.u8(self.mode_pr);
+        c.u8(self.mode_machine);
+        c.pad(2);
         for m in &self.motor_cmd {
-            image[at] = m.mode;
-            at += 4;
+            c.u8(m.mode);
+            c.pad(3);
             for v in [m.q, m.dq, m.tau, m.kp, m.kd] {
-                put(&mut image, &mut at, v.to_bits());
+                c.f32(v);
             }
-            put(&mut image, &mut at, m.reserve);
+            c.u32(m.reserve);
         }
         for v in self.reserve {
-            put(&mut image, &mut at, v);
+            c.u32(v);
         }
-        put(&mut image, &mut at, self.crc);
-        image
+        c.u32(self.crc);
+        c.finish()
     }
 
     /// Unitree's CRC of this command (the `crc` field itself is not covered).

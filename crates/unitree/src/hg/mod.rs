@@ -1,0 +1,8 @@
+//! The G1's (`unitree_hg`) low-level messages: the command the arms are driven with
+//! (`rt/arm_sdk`, `rt/lowcmd`) and the state the robot publishes (`rt/lowstate`).
+
+mod low_cmd;
+mod low_state;
+
+pub use low_cmd::{LOW_CMD_C_SIZE, LOW_CMD_TYPE, LowCmd, MOTORS, MotorCmd};
+pub use low_state::{ImuState, LOW_STATE_C_SIZE, LOW_STATE_TYPE, LowState, MotorState};
