@@ -2,7 +2,9 @@
 //! unitree_sdk2py 1.0.3 (cyclonedds 11.0.1) with `fixtures/make_fixtures.py`.
 
 use gaze2act_unitree::CdrError;
-use gaze2act_unitree::hg::{ImuState, LowCmd, LowState, MOTORS, MotorCmd, MotorState};
+use gaze2act_unitree::hg::{
+    DEX3_MOTORS, HandCmd, ImuState, LowCmd, LowState, MOTORS, MotorCmd, MotorState, dex3_mode,
+};
 use serde_json::Value;
 
 fn fixtures() -> std::path::PathBuf {
@@ -175,4 +177,43 @@ fn low_state_decodes_and_checks_as_unitrees_sdk_writes_it() {
     corrupt[500] ^= 0x40;
     assert!(!LowState::from_cdr(&corrupt).expect("decodes").crc_ok());
     assert!(LowState::from_cdr(&cdr[..2000]).is_err());
+}
+
+#[test]
+fn dex3_hand_cmd_encodes_as_unitrees_sdk_does() {
+    let cdr = std::fs::read(fixtures().join("hg_handcmd.cdr")).expect("fixture");
+    let j: Value = serde_json::from_str(
+        &std::fs::read_to_string(fixtures().join("hg_handcmd.json")).expect("fixture"),
+    )
+    .expect("fixture JSON");
+    let motor_cmd = j["motor_cmd"]
+        .as_array()
+        .expect("motors")
+        .iter()
+        .map(|m| {
+            let num = |k: &str| m[k].as_f64().expect("number");
+            MotorCmd {
+                mode: num("mode") as u8,
+                q: num("q") as f32,
+                dq: num("dq") as f32,
+                tau: num("tau") as f32,
+                kp: num("kp") as f32,
+                kd: num("kd") as f32,
+                reserve: num("reserve") as u32,
+            }
+        })
+        .collect::<Vec<_>>();
+    assert_eq!(motor_cmd.len(), DEX3_MOTORS);
+    assert_eq!(motor_cmd[3].mode, dex3_mode(3, 1, false));
+    let cmd = HandCmd {
+        motor_cmd,
+        reserve: u32s(&j["reserve"]),
+    };
+    assert_eq!(cmd.to_cdr(), cdr, "CDR sample differs from cyclonedds'");
+    assert_eq!(HandCmd::from_cdr(&cdr).expect("decodes"), cmd);
+    assert!(HandCmd::from_cdr(&cdr[..100]).is_err());
+    let mut lying = cdr.clone();
+    lying[4] = 200; // a motor count the sample cannot hold
+    assert!(HandCmd::from_cdr(&lying).is_err());
+    assert_eq!(dex3_mode(6, 1, true), 0x96);
 }
