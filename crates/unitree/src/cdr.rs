@@ -3,6 +3,18 @@
 
 use crate::CdrError;
 
+/// Where a message writes its members, in order: a CDR body or a C-struct image. One `write`
+/// per message serves both; `c_pad` marks where the C compiler pads (CDR aligns on its own).
+pub(crate) trait Sink {
+    fn u8(&mut self, v: u8);
+    fn i16(&mut self, v: i16);
+    fn u32(&mut self, v: u32);
+    fn f32(&mut self, v: f32) {
+        self.u32(v.to_bits());
+    }
+    fn c_pad(&mut self, n: usize);
+}
+
 /// XCDR1 little-endian encapsulation header.
 pub(crate) const CDR_LE: [u8; 4] = [0x00, 0x01, 0x00, 0x00];
 
@@ -22,20 +34,6 @@ impl CdrWriter {
             self.bytes.push(0);
         }
     }
-    pub fn u8(&mut self, v: u8) {
-        self.bytes.push(v);
-    }
-    pub fn i16(&mut self, v: i16) {
-        self.align(2);
-        self.bytes.extend_from_slice(&v.to_le_bytes());
-    }
-    pub fn u32(&mut self, v: u32) {
-        self.align(4);
-        self.bytes.extend_from_slice(&v.to_le_bytes());
-    }
-    pub fn f32(&mut self, v: f32) {
-        self.u32(v.to_bits());
-    }
     /// The sample: header and body.
     pub fn finish(self, body_len: usize) -> Vec<u8> {
         debug_assert_eq!(self.bytes.len(), body_len);
@@ -43,6 +41,21 @@ impl CdrWriter {
         sample.extend(self.bytes);
         sample
     }
+}
+
+impl Sink for CdrWriter {
+    fn u8(&mut self, v: u8) {
+        self.bytes.push(v);
+    }
+    fn i16(&mut self, v: i16) {
+        self.align(2);
+        self.bytes.extend_from_slice(&v.to_le_bytes());
+    }
+    fn u32(&mut self, v: u32) {
+        self.align(4);
+        self.bytes.extend_from_slice(&v.to_le_bytes());
+    }
+    fn c_pad(&mut self, _n: usize) {}
 }
 
 /// Reads a CDR body whose length [`CdrReader::new`] checked.
@@ -106,26 +119,26 @@ impl<const N: usize> CImage<N> {
             at: 0,
         }
     }
-    pub fn u8(&mut self, v: u8) {
-        self.bytes[self.at] = v;
-        self.at += 1;
-    }
-    pub fn pad(&mut self, n: usize) {
-        self.at += n;
-    }
-    pub fn i16(&mut self, v: i16) {
-        self.bytes[self.at..self.at + 2].copy_from_slice(&v.to_le_bytes());
-        self.at += 2;
-    }
-    pub fn u32(&mut self, v: u32) {
-        self.bytes[self.at..self.at + 4].copy_from_slice(&v.to_le_bytes());
-        self.at += 4;
-    }
-    pub fn f32(&mut self, v: f32) {
-        self.u32(v.to_bits());
-    }
     pub fn finish(self) -> [u8; N] {
         debug_assert_eq!(self.at, N);
         self.bytes
+    }
+}
+
+impl<const N: usize> Sink for CImage<N> {
+    fn u8(&mut self, v: u8) {
+        self.bytes[self.at] = v;
+        self.at += 1;
+    }
+    fn i16(&mut self, v: i16) {
+        self.bytes[self.at..self.at + 2].copy_from_slice(&v.to_le_bytes());
+        self.at += 2;
+    }
+    fn u32(&mut self, v: u32) {
+        self.bytes[self.at..self.at + 4].copy_from_slice(&v.to_le_bytes());
+        self.at += 4;
+    }
+    fn c_pad(&mut self, n: usize) {
+        self.at += n;
     }
 }

@@ -3,7 +3,7 @@
 
 use super::MotorCmd;
 use crate::CdrError;
-use crate::cdr::{CdrReader, CdrWriter};
+use crate::cdr::{CdrReader, CdrWriter, Sink};
 
 /// Motors of a Dex3-1 hand.
 pub const DEX3_MOTORS: usize = 7;
@@ -32,13 +32,7 @@ impl HandCmd {
         let body = Self::body_len(self.motor_cmd.len());
         let mut w = CdrWriter::with_capacity(body);
         w.u32(self.motor_cmd.len() as u32);
-        for m in &self.motor_cmd {
-            w.u8(m.mode);
-            for v in [m.q, m.dq, m.tau, m.kp, m.kd] {
-                w.f32(v);
-            }
-            w.u32(m.reserve);
-        }
+        self.motor_cmd.iter().for_each(|m| m.write(&mut w));
         self.reserve.iter().for_each(|v| w.u32(*v));
         w.finish(body)
     }
@@ -57,17 +51,7 @@ impl HandCmd {
             })?;
         let mut r = CdrReader::new(KIND, sample, Self::body_len(motors))?;
         let _count = r.u32();
-        let motor_cmd = (0..motors)
-            .map(|_| MotorCmd {
-                mode: r.u8(),
-                q: r.f32(),
-                dq: r.f32(),
-                tau: r.f32(),
-                kp: r.f32(),
-                kd: r.f32(),
-                reserve: r.u32(),
-            })
-            .collect();
+        let motor_cmd = (0..motors).map(|_| MotorCmd::read(&mut r)).collect();
         let reserve = [r.u32(), r.u32(), r.u32(), r.u32()];
         Ok(Self { motor_cmd, reserve })
     }

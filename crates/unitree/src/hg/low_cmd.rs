@@ -3,7 +3,7 @@
 //! Unitree's CRC.
 
 use crate::CdrError;
-use crate::cdr::{CImage, CdrReader, CdrWriter};
+use crate::cdr::{CImage, CdrReader, CdrWriter, Sink};
 use crate::crc::unitree_crc;
 
 /// Motor slots in a `LowCmd_`.
@@ -22,6 +22,29 @@ pub struct MotorCmd {
     pub kp: f32,
     pub kd: f32,
     pub reserve: u32,
+}
+
+impl MotorCmd {
+    pub(crate) fn write(&self, s: &mut impl Sink) {
+        s.u8(self.mode);
+        s.c_pad(3);
+        [self.q, self.dq, self.tau, self.kp, self.kd]
+            .iter()
+            .for_each(|v| s.f32(*v));
+        s.u32(self.reserve);
+    }
+
+    pub(crate) fn read(r: &mut CdrReader<'_>) -> Self {
+        Self {
+            mode: r.u8(),
+            q: r.f32(),
+            dq: r.f32(),
+            tau: r.f32(),
+            kp: r.f32(),
+            kd: r.f32(),
+            reserve: r.u32(),
+        }
+    }
 }
 
 /// `unitree_hg::msg::dds_::LowCmd_`.
@@ -56,22 +79,20 @@ const LOW_CMD_CDR_BODY: usize = 1000;
 pub const LOW_CMD_C_SIZE: usize = 1004;
 
 impl LowCmd {
+    /// Every member in order, into a CDR body or a C image.
+    fn write(&self, s: &mut impl Sink) {
+        s.u8(self.mode_pr);
+        s.u8(self.mode_machine);
+        s.c_pad(2);
+        self.motor_cmd.iter().for_each(|m| m.write(s));
+        self.reserve.iter().for_each(|v| s.u32(*v));
+        s.u32(self.crc);
+    }
+
     /// The DDS sample: encapsulation header and XCDR1 body (1004 bytes).
     pub fn to_cdr(&self) -> Vec<u8> {
         let mut w = CdrWriter::with_capacity(LOW_CMD_CDR_BODY);
-        w.u8(self.mode_pr);
-        w.u8(self.mode_machine);
-        for m in &self.motor_cmd {
-            w.u8(m.mode);
-            for v in [m.q, m.dq, m.tau, m.kp, m.kd] {
-                w.f32(v);
-            }
-            w.u32(m.reserve);
-        }
-        for v in self.reserve {
-            w.u32(v);
-        }
-        w.u32(self.crc);
+        self.write(&mut w);
         w.finish(LOW_CMD_CDR_BODY)
     }
 
@@ -83,20 +104,10 @@ impl LowCmd {
             mode_machine: r.u8(),
             ..Self::default()
         };
-        for m in &mut cmd.motor_cmd {
-            *m = MotorCmd {
-                mode: r.u8(),
-                q: r.f32(),
-                dq: r.f32(),
-                tau: r.f32(),
-                kp: r.f32(),
-                kd: r.f32(),
-                reserve: r.u32(),
-            };
-        }
-        for v in &mut cmd.reserve {
-            *v = r.u32();
-        }
+        cmd.motor_cmd
+            .iter_mut()
+            .for_each(|m| *m = MotorCmd::read(&mut r));
+        cmd.reserve.iter_mut().for_each(|v| *v = r.u32());
         cmd.crc = r.u32();
         Ok(cmd)
     }
@@ -104,21 +115,7 @@ impl LowCmd {
     /// The message as the C struct lays it out (what Unitree's CRC reads).
     pub fn c_image(&self) -> [u8; LOW_CMD_C_SIZE] {
         let mut c = CImage::<LOW_CMD_C_SIZE>::new();
-        c.u8(self.mode_pr);
-        c.u8(self.mode_machine);
-        c.pad(2);
-        for m in &self.motor_cmd {
-            c.u8(m.mode);
-            c.pad(3);
-            for v in [m.q, m.dq, m.tau, m.kp, m.kd] {
-                c.f32(v);
-            }
-            c.u32(m.reserve);
-        }
-        for v in self.reserve {
-            c.u32(v);
-        }
-        c.u32(self.crc);
+        self.write(&mut c);
         c.finish()
     }
 

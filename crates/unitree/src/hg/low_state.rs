@@ -3,7 +3,7 @@
 
 use super::MOTORS;
 use crate::CdrError;
-use crate::cdr::{CImage, CdrReader, CdrWriter};
+use crate::cdr::{CImage, CdrReader, CdrWriter, Sink};
 use crate::crc::unitree_crc;
 
 /// `unitree_hg::msg::dds_::IMUState_`.
@@ -75,32 +75,40 @@ const LOW_STATE_CDR_BODY: usize = 2088;
 pub const LOW_STATE_C_SIZE: usize = 2092;
 
 impl LowState {
-    pub fn to_cdr(&self) -> Vec<u8> {
-        let mut w = CdrWriter::with_capacity(LOW_STATE_CDR_BODY);
-        self.version.iter().for_each(|v| w.u32(*v));
-        w.u8(self.mode_pr);
-        w.u8(self.mode_machine);
-        w.u32(self.tick);
+    /// Every member in order, into a CDR body or a C image.
+    fn write(&self, s: &mut impl Sink) {
+        self.version.iter().for_each(|v| s.u32(*v));
+        s.u8(self.mode_pr);
+        s.u8(self.mode_machine);
+        s.c_pad(2);
+        s.u32(self.tick);
         let imu = &self.imu_state;
         imu.quaternion
             .iter()
             .chain(&imu.gyroscope)
             .chain(&imu.accelerometer)
             .chain(&imu.rpy)
-            .for_each(|v| w.f32(*v));
-        w.i16(imu.temperature);
+            .for_each(|v| s.f32(*v));
+        s.i16(imu.temperature);
+        s.c_pad(2);
         for m in &self.motor_state {
-            w.u8(m.mode);
-            [m.q, m.dq, m.ddq, m.tau_est].iter().for_each(|v| w.f32(*v));
-            m.temperature.iter().for_each(|v| w.i16(*v));
-            w.f32(m.vol);
-            m.sensor.iter().for_each(|v| w.u32(*v));
-            w.u32(m.motorstate);
-            m.reserve.iter().for_each(|v| w.u32(*v));
+            s.u8(m.mode);
+            s.c_pad(3);
+            [m.q, m.dq, m.ddq, m.tau_est].iter().for_each(|v| s.f32(*v));
+            m.temperature.iter().for_each(|v| s.i16(*v));
+            s.f32(m.vol);
+            m.sensor.iter().for_each(|v| s.u32(*v));
+            s.u32(m.motorstate);
+            m.reserve.iter().for_each(|v| s.u32(*v));
         }
-        self.wireless_remote.iter().for_each(|v| w.u8(*v));
-        self.reserve.iter().for_each(|v| w.u32(*v));
-        w.u32(self.crc);
+        self.wireless_remote.iter().for_each(|v| s.u8(*v));
+        self.reserve.iter().for_each(|v| s.u32(*v));
+        s.u32(self.crc);
+    }
+
+    pub fn to_cdr(&self) -> Vec<u8> {
+        let mut w = CdrWriter::with_capacity(LOW_STATE_CDR_BODY);
+        self.write(&mut w);
         w.finish(LOW_STATE_CDR_BODY)
     }
 
@@ -144,33 +152,7 @@ impl LowState {
     /// The message as the C struct lays it out (what Unitree's CRC reads).
     pub fn c_image(&self) -> [u8; LOW_STATE_C_SIZE] {
         let mut c = CImage::<LOW_STATE_C_SIZE>::new();
-        self.version.iter().for_each(|v| c.u32(*v));
-        c.u8(self.mode_pr);
-        c.u8(self.mode_machine);
-        c.pad(2);
-        c.u32(self.tick);
-        let imu = &self.imu_state;
-        imu.quaternion
-            .iter()
-            .chain(&imu.gyroscope)
-            .chain(&imu.accelerometer)
-            .chain(&imu.rpy)
-            .for_each(|v| c.f32(*v));
-        c.i16(imu.temperature);
-        c.pad(2);
-        for m in &self.motor_state {
-            c.u8(m.mode);
-            c.pad(3);
-            [m.q, m.dq, m.ddq, m.tau_est].iter().for_each(|v| c.f32(*v));
-            m.temperature.iter().for_each(|v| c.i16(*v));
-            c.f32(m.vol);
-            m.sensor.iter().for_each(|v| c.u32(*v));
-            c.u32(m.motorstate);
-            m.reserve.iter().for_each(|v| c.u32(*v));
-        }
-        self.wireless_remote.iter().for_each(|v| c.u8(*v));
-        self.reserve.iter().for_each(|v| c.u32(*v));
-        c.u32(self.crc);
+        self.write(&mut c);
         c.finish()
     }
 
