@@ -3,10 +3,10 @@
 
 use std::path::PathBuf;
 
-use anyhow::{Result, bail};
+use anyhow::{Context, Result, bail};
 use clap::Args;
 use gaze2act_policy::{ActionHead, ActionHeadConfig, Conditioning, GazeInput};
-use tch::{Device, Kind, Tensor};
+use tch::{Kind, Tensor};
 
 use crate::bench_timing::{report, time_stage_warm};
 
@@ -48,7 +48,8 @@ pub fn run(args: PolicyBenchArgs) -> Result<()> {
             other => bail!("--preset {other}: use small or n1_5"),
         },
     };
-    let device = parse_device(&args.device)?;
+    let device = gaze2act_policy::parse_device(&args.device)
+        .with_context(|| format!("--device {}", args.device))?;
     let head = ActionHead::new(config.clone(), device)?;
     let batch = args.batch.max(1);
     let opts = (Kind::Float, device);
@@ -99,24 +100,4 @@ pub fn run(args: PolicyBenchArgs) -> Result<()> {
     );
     report(&timing);
     Ok(())
-}
-
-pub(crate) fn parse_device(s: &str) -> Result<Device> {
-    let device = match s {
-        "cpu" => Device::Cpu,
-        "cuda" => Device::Cuda(0),
-        _ => match s.strip_prefix("cuda:").and_then(|n| n.parse().ok()) {
-            Some(n) => Device::Cuda(n),
-            None => bail!("--device {s}: use cpu, cuda or cuda:N"),
-        },
-    };
-    if let Device::Cuda(n) = device
-        && (n as i64) >= tch::Cuda::device_count()
-    {
-        bail!(
-            "--device {s}: libtorch sees {} CUDA devices (is this a CUDA build of PyTorch, with a driver?)",
-            tch::Cuda::device_count()
-        );
-    }
-    Ok(device)
 }

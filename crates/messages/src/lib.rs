@@ -60,6 +60,12 @@ pub struct Encoded {
     pub parameters: MetadataParameters,
 }
 
+/// The text of an `instruction` message: one non-null UTF-8 string (`Utf8 [text]`).
+pub fn instruction_text(array: &dyn Array) -> Option<&str> {
+    let strings = array.as_any().downcast_ref::<arrow::array::StringArray>()?;
+    (strings.len() == 1 && strings.is_valid(0)).then(|| strings.value(0))
+}
+
 /// A typed message with its Arrow + dora-metadata wire form.
 pub trait Message: Sized {
     /// Encodes the value; fails only for values that break the contract (e.g. NaN coordinates).

@@ -109,6 +109,27 @@ impl RleMask {
         self.foreground_runs().map(|(_, len)| len).sum()
     }
 
+    /// The mean of the foreground pixels' centres `(x + 0.5, y + 0.5)`, `None` when empty.
+    /// Summed run by run (each split at row ends), without expanding the mask.
+    pub fn centroid(&self) -> Option<(f32, f32)> {
+        let w = u64::from(self.width);
+        let (mut n, mut sx, mut sy) = (0u64, 0f64, 0f64);
+        for (start, len) in self.foreground_runs() {
+            let mut at = start;
+            let end = start + len;
+            while at < end {
+                let (row, col) = (at / w, at % w);
+                let take = (w - col).min(end - at);
+                // Columns col..col+take of one row: their centres sum to take·(col + take/2).
+                sx += take as f64 * (col as f64 + take as f64 / 2.0);
+                sy += take as f64 * (row as f64 + 0.5);
+                n += take;
+                at += take;
+            }
+        }
+        (n > 0).then(|| ((sx / n as f64) as f32, (sy / n as f64) as f32))
+    }
+
     /// Whether pixel `(x, y)` is foreground; outside the image is background.
     pub fn contains(&self, x: u32, y: u32) -> bool {
         if x >= self.width || y >= self.height {

@@ -205,3 +205,18 @@ fn action_chunk_and_robot_state_round_trip() {
     };
     assert_eq!(round_trip(&state), state);
 }
+
+#[test]
+fn rle_centroid_sums_runs_that_wrap_rows() {
+    // 4 wide: pixels 2..7 are (2,0) (3,0) (0,1) (1,1) (2,1).
+    let bitmap: Vec<u8> = (0..12).map(|i| u8::from((2..7).contains(&i))).collect();
+    let m = RleMask::from_bitmap(4, 3, &bitmap).unwrap();
+    let (x, y) = m.centroid().unwrap();
+    let want_x = (2.5 + 3.5 + 0.5 + 1.5 + 2.5) / 5.0;
+    let want_y = (0.5 * 2.0 + 1.5 * 3.0) / 5.0;
+    assert!(
+        (x - want_x).abs() < 1e-6 && (y - want_y).abs() < 1e-6,
+        "{x} {y}"
+    );
+    assert_eq!(RleMask::empty(4, 3).unwrap().centroid(), None);
+}

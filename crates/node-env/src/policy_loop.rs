@@ -12,7 +12,6 @@
 use std::time::Duration;
 
 use anyhow::Context;
-use arrow::array::{Array, StringArray};
 use dora_node_api::dora_core::config::DataId;
 use dora_node_api::{DoraNode, Event, EventStream, Parameter};
 use gaze2act_messages::{ActionChunk, Image, Message, RobotState, Targets};
@@ -123,10 +122,10 @@ pub fn run(
                         }
                         Err(e) => tracing::warn!(error = %e, "targets dropped"),
                     },
-                    INSTRUCTION => match text(array) {
+                    INSTRUCTION => match gaze2act_messages::instruction_text(array) {
                         Some(t) => {
                             tracing::info!(instruction = t, "new instruction");
-                            instruction = t;
+                            instruction = t.to_owned();
                         }
                         None => tracing::warn!("instruction dropped: expected one UTF-8 string"),
                     },
@@ -204,10 +203,4 @@ pub fn run(
         "policy stage finished"
     );
     Ok(())
-}
-
-/// The single string of a `Utf8` array.
-fn text(array: &dyn Array) -> Option<String> {
-    let strings = array.as_any().downcast_ref::<StringArray>()?;
-    (strings.len() == 1 && strings.is_valid(0)).then(|| strings.value(0).to_owned())
 }

@@ -36,6 +36,31 @@ pub use head::{ActionHead, Conditioning, PREFIX};
 pub use layers::{Materialize, with_compute_kind};
 pub use policy::{Observation, Policy, TargetView};
 
+/// `cpu`, `cuda` or `cuda:N`, checked against the devices libtorch sees.
+pub fn parse_device(name: &str) -> Result<tch::Device, PolicyError> {
+    let device = match name {
+        "cpu" => tch::Device::Cpu,
+        "cuda" => tch::Device::Cuda(0),
+        _ => match name.strip_prefix("cuda:").and_then(|n| n.parse().ok()) {
+            Some(n) => tch::Device::Cuda(n),
+            None => {
+                return Err(PolicyError::Config(format!(
+                    "device `{name}`: use cpu, cuda or cuda:N"
+                )));
+            }
+        },
+    };
+    if let tch::Device::Cuda(n) = device
+        && (n as i64) >= tch::Cuda::device_count()
+    {
+        return Err(PolicyError::Config(format!(
+            "device `{name}`: libtorch sees {} CUDA devices (is this a CUDA build of PyTorch, with a driver?)",
+            tch::Cuda::device_count()
+        )));
+    }
+    Ok(device)
+}
+
 /// What can go wrong in the policy; each message names what to fix.
 #[derive(Debug, thiserror::Error)]
 pub enum PolicyError {

@@ -19,7 +19,7 @@ fn target_view(t: &Target) -> Option<TargetView> {
     }
     let point = match t.point {
         Some(p) if t.point_in_mask && p.is_finite() => (p.u, p.v),
-        _ => mask_centre(&t.mask.to_bitmap(), w)?,
+        _ => t.mask.centroid()?,
     };
     Some(TargetView {
         slot: usize::from(t.slot),
@@ -31,19 +31,6 @@ fn target_view(t: &Target) -> Option<TargetView> {
             t.bbox.y1 as f32,
         ],
     })
-}
-
-/// The centre (pixel centres' mean) of a row-major 0/1 bitmap `width` wide.
-fn mask_centre(bitmap: &[u8], width: u32) -> Option<(f32, f32)> {
-    let (mut n, mut sx, mut sy) = (0u64, 0f64, 0f64);
-    for (i, &v) in bitmap.iter().enumerate() {
-        if v != 0 {
-            n += 1;
-            sx += (i % width as usize) as f64 + 0.5;
-            sy += (i / width as usize) as f64 + 0.5;
-        }
-    }
-    (n > 0).then(|| ((sx / n as f64) as f32, (sy / n as f64) as f32))
 }
 
 /// Checks that a robot state has the policy's joint groups, in order.

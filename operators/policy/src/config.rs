@@ -2,7 +2,7 @@
 
 use std::path::PathBuf;
 
-use anyhow::{Context, bail};
+use anyhow::Context;
 use gaze2act_node_env::policy_loop::StageEnv;
 use gaze2act_node_env::{parse, var};
 
@@ -30,14 +30,9 @@ impl NodeConfig {
         let checkpoint = get("CHECKPOINT").map(PathBuf::from).context(
             "env CHECKPOINT is not set: point it at the checkpoint folder `gaze2act train --out DIR` wrote (DIR/checkpoint)",
         )?;
-        let device = match get("DEVICE").as_deref().unwrap_or("cpu") {
-            "cpu" => tch::Device::Cpu,
-            "cuda" => tch::Device::Cuda(0),
-            other => match other.strip_prefix("cuda:").and_then(|n| n.parse().ok()) {
-                Some(n) => tch::Device::Cuda(n),
-                None => bail!("env DEVICE={other:?}: use cpu, cuda or cuda:N"),
-            },
-        };
+        let name = get("DEVICE").unwrap_or_else(|| "cpu".into());
+        let device =
+            gaze2act_policy::parse_device(&name).with_context(|| format!("env DEVICE={name}"))?;
         Ok(Self {
             checkpoint,
             device,

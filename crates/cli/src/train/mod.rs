@@ -110,7 +110,8 @@ pub fn run(args: TrainArgs) -> Result<()> {
     if let Some(steps) = args.steps {
         policy_config.train.steps = steps;
     }
-    let device = crate::bench_policy::parse_device(&args.device)?;
+    let device = gaze2act_policy::parse_device(&args.device)
+        .with_context(|| format!("--device {}", args.device))?;
     let checkpoint_dir = args.out.join("checkpoint");
     let resumed = if args.resume {
         let (policy, progress) = Policy::load(&checkpoint_dir, device)
@@ -276,11 +277,11 @@ fn evaluate(policy: &Policy, data: &Data, seed: u64) -> Result<EvalReport> {
         let predicted = policy.predict(&demo.observation, None)?;
         let last = |c: &[f32]| c[c.len() - joints..].to_vec();
         let (p, d) = (last(&predicted), last(&demo.actions));
-        final_sq += mean_square(&p, &d);
+        let to_demo = mean_square(&p, &d);
+        final_sq += to_demo;
         chunk_sq += mean_square(&predicted, &demo.actions);
         if !decoys.is_empty() {
             scored += 1;
-            let to_demo = mean_square(&p, &d);
             if decoys.iter().all(|c| to_demo < mean_square(&p, &last(c))) {
                 wins += 1;
             }

@@ -11,7 +11,6 @@
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, bail};
-use arrow::array::{Array, StringArray};
 use gaze2act_messages::{Image, Message, RobotState, Targets};
 use gaze2act_policy::messages::{check_state_layout, observation};
 use gaze2act_policy::{Demonstration, InputsConfig};
@@ -156,9 +155,9 @@ fn load_file(
                 Err(e) => dropped(m, &e),
             }
         } else if m.topic == config.instruction_topic {
-            match array.as_any().downcast_ref::<StringArray>() {
-                Some(s) if s.len() == 1 && s.is_valid(0) => instruction = s.value(0).to_owned(),
-                _ => dropped(m, &"an instruction is one UTF-8 string"),
+            match gaze2act_messages::instruction_text(array) {
+                Some(text) => instruction = text.to_owned(),
+                None => dropped(m, &"an instruction is one UTF-8 string"),
             }
         }
     }
