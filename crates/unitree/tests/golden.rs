@@ -3,7 +3,8 @@
 
 use gaze2act_unitree::CdrError;
 use gaze2act_unitree::hg::{
-    DEX3_MOTORS, HandCmd, ImuState, LowCmd, LowState, MOTORS, MotorCmd, MotorState, dex3_mode,
+    DEX3_MOTORS, HandCmd, HandState, ImuState, LowCmd, LowState, MOTORS, MotorCmd, MotorState,
+    dex3_mode,
 };
 use serde_json::Value;
 
@@ -216,4 +217,54 @@ fn dex3_hand_cmd_encodes_as_unitrees_sdk_does() {
     lying[4] = 200; // a motor count the sample cannot hold
     assert!(HandCmd::from_cdr(&lying).is_err());
     assert_eq!(dex3_mode(6, 1, true), 0x96);
+}
+
+#[test]
+fn dex3_hand_state_decodes_as_unitrees_sdk_writes_it() {
+    let cdr = std::fs::read(fixtures().join("hg_handstate.cdr")).expect("fixture");
+    let j: Value = serde_json::from_str(
+        &std::fs::read_to_string(fixtures().join("hg_handstate.json")).expect("fixture"),
+    )
+    .expect("fixture JSON");
+    let state = HandState::from_cdr(&cdr).expect("decodes");
+    let motors = j["motor_state"].as_array().expect("motors");
+    assert_eq!(state.motor_state.len(), motors.len());
+    for (m, want) in state.motor_state.iter().zip(motors) {
+        let num = |k: &str| want[k].as_f64().expect("number") as f32;
+        assert_eq!(m.mode, num("mode") as u8);
+        assert_eq!(
+            (m.q, m.dq, m.tau_est, m.vol),
+            (num("q"), num("dq"), num("tau_est"), num("vol"))
+        );
+        assert_eq!(m.motorstate, num("motorstate") as u32);
+        assert_eq!(
+            m.temperature[1] as f32,
+            want["temperature"][1].as_f64().expect("t") as f32
+        );
+    }
+    let pads = j["press_sensor_state"].as_array().expect("pads");
+    assert_eq!(state.press_sensor_state.len(), pads.len());
+    assert_eq!(
+        state.press_sensor_state[6].pressure.to_vec(),
+        f32s(&pads[6]["pressure"])
+    );
+    assert_eq!(state.press_sensor_state[6].lost, 6);
+    assert_eq!(state.imu_state.temperature, 31);
+    let num = |k: &str| j[k].as_f64().expect("number") as f32;
+    assert_eq!(
+        (state.power_v, state.power_a, state.system_v, state.device_v),
+        (
+            num("power_v"),
+            num("power_a"),
+            num("system_v"),
+            num("device_v")
+        )
+    );
+    assert_eq!((state.error, state.reserve), ([0, 2], [7, 9]));
+    // What we write is what cyclonedds writes.
+    assert_eq!(state.to_cdr(), cdr, "CDR sample differs from cyclonedds'");
+    assert!(HandState::from_cdr(&cdr[..600]).is_err());
+    let mut lying = cdr.clone();
+    lying[4] = 9; // more motors than the sample holds
+    assert!(HandState::from_cdr(&lying).is_err());
 }

@@ -36,6 +36,65 @@ pub struct MotorState {
     pub reserve: [u32; 4],
 }
 
+impl ImuState {
+    pub(crate) fn write(&self, s: &mut impl Sink) {
+        self.quaternion
+            .iter()
+            .chain(&self.gyroscope)
+            .chain(&self.accelerometer)
+            .chain(&self.rpy)
+            .for_each(|v| s.f32(*v));
+        s.i16(self.temperature);
+        s.c_pad(2);
+    }
+
+    pub(crate) fn read(r: &mut CdrReader<'_>) -> Self {
+        let mut imu = Self::default();
+        for v in imu
+            .quaternion
+            .iter_mut()
+            .chain(&mut imu.gyroscope)
+            .chain(&mut imu.accelerometer)
+            .chain(&mut imu.rpy)
+        {
+            *v = r.f32();
+        }
+        imu.temperature = r.i16();
+        imu
+    }
+}
+
+impl MotorState {
+    pub(crate) fn write(&self, s: &mut impl Sink) {
+        s.u8(self.mode);
+        s.c_pad(3);
+        [self.q, self.dq, self.ddq, self.tau_est]
+            .iter()
+            .for_each(|v| s.f32(*v));
+        self.temperature.iter().for_each(|v| s.i16(*v));
+        s.f32(self.vol);
+        self.sensor.iter().for_each(|v| s.u32(*v));
+        s.u32(self.motorstate);
+        self.reserve.iter().for_each(|v| s.u32(*v));
+    }
+
+    pub(crate) fn read(r: &mut CdrReader<'_>) -> Self {
+        let mut m = Self {
+            mode: r.u8(),
+            ..Self::default()
+        };
+        for v in [&mut m.q, &mut m.dq, &mut m.ddq, &mut m.tau_est] {
+            *v = r.f32();
+        }
+        m.temperature = [r.i16(), r.i16()];
+        m.vol = r.f32();
+        m.sensor = [r.u32(), r.u32()];
+        m.motorstate = r.u32();
+        m.reserve.iter_mut().for_each(|v| *v = r.u32());
+        m
+    }
+}
+
 /// `unitree_hg::msg::dds_::LowState_`.
 #[derive(Debug, Clone, PartialEq)]
 pub struct LowState {
@@ -82,25 +141,8 @@ impl LowState {
         s.u8(self.mode_machine);
         s.c_pad(2);
         s.u32(self.tick);
-        let imu = &self.imu_state;
-        imu.quaternion
-            .iter()
-            .chain(&imu.gyroscope)
-            .chain(&imu.accelerometer)
-            .chain(&imu.rpy)
-            .for_each(|v| s.f32(*v));
-        s.i16(imu.temperature);
-        s.c_pad(2);
-        for m in &self.motor_state {
-            s.u8(m.mode);
-            s.c_pad(3);
-            [m.q, m.dq, m.ddq, m.tau_est].iter().for_each(|v| s.f32(*v));
-            m.temperature.iter().for_each(|v| s.i16(*v));
-            s.f32(m.vol);
-            m.sensor.iter().for_each(|v| s.u32(*v));
-            s.u32(m.motorstate);
-            m.reserve.iter().for_each(|v| s.u32(*v));
-        }
+        self.imu_state.write(s);
+        self.motor_state.iter().for_each(|m| m.write(s));
         self.wireless_remote.iter().for_each(|v| s.u8(*v));
         self.reserve.iter().for_each(|v| s.u32(*v));
         s.u32(self.crc);
@@ -121,28 +163,10 @@ impl LowState {
             tick: r.u32(),
             ..Self::default()
         };
-        let imu = &mut s.imu_state;
-        for v in imu
-            .quaternion
+        s.imu_state = ImuState::read(&mut r);
+        s.motor_state
             .iter_mut()
-            .chain(&mut imu.gyroscope)
-            .chain(&mut imu.accelerometer)
-            .chain(&mut imu.rpy)
-        {
-            *v = r.f32();
-        }
-        imu.temperature = r.i16();
-        for m in &mut s.motor_state {
-            m.mode = r.u8();
-            for v in [&mut m.q, &mut m.dq, &mut m.ddq, &mut m.tau_est] {
-                *v = r.f32();
-            }
-            m.temperature = [r.i16(), r.i16()];
-            m.vol = r.f32();
-            m.sensor = [r.u32(), r.u32()];
-            m.motorstate = r.u32();
-            m.reserve.iter_mut().for_each(|v| *v = r.u32());
-        }
+            .for_each(|m| *m = MotorState::read(&mut r));
         s.wireless_remote.iter_mut().for_each(|v| *v = r.u8());
         s.reserve.iter_mut().for_each(|v| *v = r.u32());
         s.crc = r.u32();
