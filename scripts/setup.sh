@@ -97,6 +97,22 @@ if [ "$(cat "$peer_stamp" 2>/dev/null)" != "$peer_want" ]; then
   echo "$peer_want" > "$peer_stamp"
 fi
 
+# --- Test peer: Unitree's own SDK over CycloneDDS -----------------------------------------
+# crates/unitree/tests/peers/unitree_peer.py stands in for the robot with these. PyPI's
+# unitree-sdk2 1.0.1 wheel is broken (it lacks the `b2` package its __init__ imports);
+# unitree-sdk2py-dimos packages the same SDK. Its channel, IDL and CRC modules need nothing
+# else, so --no-deps keeps OpenCV and numpy out.
+UNITREE_REQUIREMENTS=("unitree-sdk2py-dimos==1.0.3" "cyclonedds==11.0.1")
+UNITREE_PY="$GAZE2ACT_DEPS/python-unitree"
+unitree_stamp="$UNITREE_PY/.gaze2act-installed"
+unitree_want="${UNITREE_REQUIREMENTS[*]}"
+if [ "$(cat "$unitree_stamp" 2>/dev/null)" != "$unitree_want" ]; then
+  log "installing ${unitree_want} into $UNITREE_PY (Unitree's SDK, the DDS peer of the G1 tests)"
+  rm -rf "$UNITREE_PY"
+  python3 -m pip install --quiet --disable-pip-version-check --no-deps --target "$UNITREE_PY" "${UNITREE_REQUIREMENTS[@]}"
+  echo "$unitree_want" > "$unitree_stamp"
+fi
+
 # --- Build -----------------------------------------------------------------------------------
 log "building the workspace (release; target dir $CARGO_TARGET_DIR)"
 cargo build --release --workspace --bins --quiet

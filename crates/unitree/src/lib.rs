@@ -6,13 +6,15 @@
 //!   C-struct image Unitree's CRC is computed over. The two differ: CDR aligns each member to its
 //!   own size from the start of the body, the C compiler pads the struct to 4-byte members.
 //! - [`crc`]: Unitree's CRC.
+//! - [`dds`]: the channels (rustdds), typed by these messages and named as Unitree names them.
 //!
-//! No DDS here: the transport (rustdds) and the control loop live in the actuator node; this
-//! crate is what both it and the simulated robot agree on, tested byte-exact against Unitree's
-//! own Python SDK (`tests/fixtures`).
+//! No dora and no control here: this crate is what the actuator and the simulated robot agree
+//! on, tested byte-exact against Unitree's own Python SDK (`tests/fixtures`) and live against it
+//! as a DDS peer (`tests/interop.rs`).
 
 mod cdr;
 pub mod crc;
+pub mod dds;
 pub mod hg;
 
 /// A CDR sample that does not decode.
