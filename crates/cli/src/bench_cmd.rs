@@ -52,6 +52,12 @@ enum Bench {
     ///
     /// Example: gaze2act bench policy --preset small --iters 20
     Policy(crate::bench_policy::PolicyBenchArgs),
+    /// Period error of the G1 actuator's command stream (controller + CRC + DDS) at a rate,
+    /// sent and received over loopback; one JSON line on stdout (`{"stage":"g1-stream",
+    /// "send":{"median_us",..,"p99_us"},"receive":{..}}`), the machine on stderr.
+    ///
+    /// Example: gaze2act bench g1-stream --rate 500 --seconds 10
+    G1Stream(crate::bench_g1::G1StreamBenchArgs),
 }
 
 pub fn run(args: BenchArgs) -> Result<()> {
@@ -60,6 +66,7 @@ pub fn run(args: BenchArgs) -> Result<()> {
         Bench::Track(args) => crate::bench_track::run(args),
         Bench::Ground(args) => crate::bench_ground::run(args),
         Bench::Policy(args) => crate::bench_policy::run(args),
+        Bench::G1Stream(args) => crate::bench_g1::run(args),
         Bench::Replay {
             frames,
             width,

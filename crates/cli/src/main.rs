@@ -11,14 +11,18 @@
 //! - `gaze2act eval cases|score` — make grounding evaluation cases and score `ground`'s answers.
 //! - `gaze2act policy info`, `gaze2act bench policy` — the policy's sizes and chunk latency.
 //! - `gaze2act train` — train the policy (simulated ambiguous-target task, or recordings).
+//! - `gaze2act g1 play` — play a file of action chunks on the G1 (or g1-sim) with the actuator's
+//!   safety; `gaze2act bench g1-stream` times its command stream.
 
 mod bench_cmd;
+mod bench_g1;
 mod bench_ground;
 mod bench_policy;
 mod bench_render;
 mod bench_timing;
 mod bench_track;
 mod eval;
+mod g1_cmd;
 mod ground_cmd;
 mod policy_cmd;
 mod recording_cmd;
@@ -58,6 +62,8 @@ enum Command {
     Policy(policy_cmd::PolicyArgs),
     /// Train the policy on the simulated ambiguous-target task or on recordings.
     Train(train::TrainArgs),
+    /// Drive the Unitree G1 (or g1-sim) from the command line: play action chunks.
+    G1(g1_cmd::G1Args),
 }
 
 fn main() -> std::process::ExitCode {
@@ -76,6 +82,7 @@ fn main() -> std::process::ExitCode {
         Command::Eval(args) => eval::run(args),
         Command::Policy(args) => policy_cmd::run(args),
         Command::Train(args) => train::run(args),
+        Command::G1(args) => g1_cmd::run(args),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,

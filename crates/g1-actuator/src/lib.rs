@@ -9,11 +9,14 @@
 //!   controller and sends its commands. The dora node, `gaze2act g1 play` and
 //!   `gaze2act bench g1-stream` all run this one loop.
 //! - [`chunks_file`]: the operator's trajectory files for `gaze2act g1 play`.
+//! - [`loopback`]: a minimal robot on DDS (lowstate out, arm_sdk recorded) for tests and the
+//!   timing bench.
 
 pub mod chunks_file;
 mod config;
 mod control_loop;
 mod link;
+pub mod loopback;
 
 pub use config::{ActuatorConfig, ConfigError, DdsConfig};
 pub use control_loop::{Command, LoopReport, Update, run as control_loop};

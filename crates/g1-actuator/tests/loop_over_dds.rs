@@ -2,75 +2,15 @@
 //! process (it publishes `rt/lowstate` at 500 Hz and records what arrives on `rt/arm_sdk`).
 //! Each test has its own domain so that tests running in parallel never see each other.
 
-use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::mpsc;
 use std::sync::{Arc, Mutex};
 use std::thread;
 use std::time::{Duration, Instant};
 
+use gaze2act_g1_actuator::loopback::LoopbackRobot;
 use gaze2act_g1_actuator::{ActuatorConfig, Command, DdsConfig, Link, Update, control_loop};
 use gaze2act_messages::{ActionChunk, JointLayout};
-use gaze2act_unitree::dds::{Channels, topics};
-use gaze2act_unitree::hg::{LowCmd, LowState};
-
-/// The robot's side: lowstate out, arm_sdk in.
-struct Robot {
-    stop: Arc<AtomicBool>,
-    received: Arc<Mutex<Vec<LowCmd>>>,
-    thread: Option<thread::JoinHandle<()>>,
-}
-
-impl Robot {
-    fn start(domain: u16) -> Self {
-        let stop = Arc::new(AtomicBool::new(false));
-        let received = Arc::new(Mutex::new(Vec::new()));
-        let (stop2, received2) = (stop.clone(), received.clone());
-        let thread = thread::spawn(move || {
-            let dds = Channels::new(domain, Some("lo")).expect("participant");
-            let lowstate = dds
-                .publisher::<LowState>(topics::LOW_STATE)
-                .expect("writer");
-            let mut arm_sdk = dds.subscriber::<LowCmd>(topics::ARM_SDK).expect("reader");
-            let mut state = LowState {
-                mode_machine: 5,
-                ..LowState::default()
-            };
-            for m in &mut state.motor_state[15..29] {
-                m.q = 0.1;
-            }
-            while !stop2.load(Ordering::Relaxed) {
-                state.tick += 2;
-                state.crc = state.compute_crc();
-                lowstate.write(state.clone()).expect("write");
-                for cmd in arm_sdk.take() {
-                    received2
-                        .lock()
-                        .expect("lock")
-                        .push(cmd.expect("our commands decode"));
-                }
-                thread::sleep(Duration::from_millis(2));
-            }
-        });
-        Self {
-            stop,
-            received,
-            thread: Some(thread),
-        }
-    }
-
-    fn commands(&self) -> Vec<LowCmd> {
-        self.received.lock().expect("lock").clone()
-    }
-}
-
-impl Drop for Robot {
-    fn drop(&mut self) {
-        self.stop.store(true, Ordering::Relaxed);
-        if let Some(t) = self.thread.take() {
-            let _ = t.join();
-        }
-    }
-}
+use gaze2act_unitree::hg::LowCmd;
 
 fn config(domain: u16, dry_run: bool) -> ActuatorConfig {
     let mut c = ActuatorConfig::from_yaml(
@@ -127,10 +67,10 @@ fn run(
 #[test]
 fn ramps_in_tracks_and_ramps_out_on_the_robots_arm_sdk() {
     let domain = 41;
-    let robot = Robot::start(domain);
+    let robot = LoopbackRobot::start(domain, 0.1).expect("robot");
     let (updates, report) = run(config(domain, false), Duration::from_millis(1200));
     thread::sleep(Duration::from_millis(100));
-    let cmds = robot.commands();
+    let cmds: Vec<LowCmd> = robot.arrivals().into_iter().map(|a| a.cmd).collect();
     drop(robot);
 
     assert!(report.lowstates > 100, "{report:?}");
@@ -211,11 +151,11 @@ fn refuses_to_engage_without_lowstate() {
 #[test]
 fn a_dry_run_reads_the_robot_but_never_writes() {
     let domain = 43;
-    let robot = Robot::start(domain);
+    let robot = LoopbackRobot::start(domain, 0.1).expect("robot");
     let (updates, report) = run(config(domain, true), Duration::from_millis(800));
     thread::sleep(Duration::from_millis(100));
     assert!(report.chunks_accepted >= 5, "{report:?}");
     assert_eq!(report.messages_sent, 0);
-    assert!(robot.commands().is_empty(), "a dry run sent commands");
+    assert!(robot.arrivals().is_empty(), "a dry run sent commands");
     assert!(updates.iter().any(|u| matches!(u, Update::DryRun { .. })));
 }

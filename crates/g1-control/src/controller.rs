@@ -42,7 +42,13 @@ struct HandPose {
     dq: GroupJoints,
 }
 
-/// The G1 arm + Dex3 hand controller. See the module docs.
+/// The G1 arm + Dex3 hand controller: `Idle → RampIn → Tracking ⇄ Holding → RampOut → Idle`.
+///
+/// Feed it `on_lowstate` (every `rt/lowstate` sample), `on_hand_pose` (every Dex3 state) and
+/// `on_chunk` (every policy chunk), call `tick` at `rate_hz` and publish what it returns.
+/// Each tick's target is clamped inside the joint limits and rate-limited to `max_velocity`;
+/// engaging and releasing ramp the arm_sdk weight; a silent policy freezes then releases the
+/// arms, and a silent robot (stale lowstate) releases them.
 #[derive(Debug, Clone)]
 pub struct Controller {
     config: ControlConfig,
