@@ -1,12 +1,17 @@
 # The main job on its embedded default (./scripts/demo.sh): replay the shipped recording in place
-# of the live sources, run the perception stages on it and record everything to
-# out/demo-output.mcap.
+# of the live sources, run the perception stages and the policy on it, drive the simulated G1
+# over Unitree DDS, and record everything to out/demo-output.mcap.
 #
 #  replayer ──ego_image, gaze, robot_image, trigger──> grounding ──targets──> mask-tracker
 #     │                                                                          │ tracked_targets
 #     └──robot_image──────────────────────────────────────────────────> prompt-renderer
 #                                                                                │ prompted_image
-#  recorder <── the replayed topics (with the ground truth), targets, tracked_targets, prompted_image
+#  policy <── prompted_image, tracked_targets, robot_state ───────────────────────┘
+#     │ action_chunk
+#  g1-actuator ──rt/arm_sdk (DDS, domain 1, lo)──> g1-sim (the G1 in MuJoCo) ──rt/lowstate──┐
+#     └──robot_state <───────────────────────────────────────────────────────────────────┘
+#  recorder <── the replayed topics (with the ground truth), targets, tracked_targets,
+#               prompted_image, action_chunk, robot_state (actuator), sim_robot_state (g1-sim)
 #
 # The replayer stands in for aria-capture (ego_image, gaze), realsense-capture (robot_image) and
 # voice-trigger (trigger). The mask-tracker listens to `trigger` too, so the frames after a
@@ -53,6 +58,36 @@ nodes:
       CONFIG: perception.yml
       FRAME_BUFFER: "300"      # the tracker may be this many frames behind the camera
 
+  # The policy (a checkpoint scripts/demo.sh trains once on the simulated task) drives the
+  # simulated G1 through the actuator's real DDS path: g1-actuator → rt/arm_sdk → g1-sim.
+  - id: policy
+    path: ../bin/policy
+    inputs:
+      prompted_image: { source: prompt-renderer/prompted_image, queue_size: 2 }
+      targets: { source: mask-tracker/tracked_targets, queue_size: 10 }
+      robot_state: { source: g1-actuator/robot_state, queue_size: 2 }
+      tick: dora/timer/millis/100
+    outputs: [action_chunk]
+    env:
+      CHECKPOINT: ../out/sim-reach/checkpoint
+      INSTRUCTION: reach for the outlined cup
+
+  - id: g1-actuator
+    path: ../bin/g1-actuator
+    inputs:
+      action_chunk: { source: policy/action_chunk, queue_size: 4 }
+    outputs: [robot_state]
+    env:
+      CONFIG: g1-actuator.yml
+      DOMAIN: "1"
+      NETWORK_INTERFACE: lo
+
+  - id: g1-sim
+    path: ../bin/g1-sim
+    outputs: [robot_state]
+    env:
+      CONFIG: g1-sim.yml
+
   - id: recorder
     path: ../bin/recorder
     inputs:
@@ -65,5 +100,8 @@ nodes:
       targets: { source: grounding/targets, queue_size: 100, queue_policy: backpressure }
       tracked_targets: { source: mask-tracker/tracked_targets, queue_size: 1000, queue_policy: backpressure }
       prompted_image: { source: prompt-renderer/prompted_image, queue_size: 1000, queue_policy: backpressure }
+      action_chunk: { source: policy/action_chunk, queue_size: 1000, queue_policy: backpressure }
+      robot_state: { source: g1-actuator/robot_state, queue_size: 1000, queue_policy: backpressure }
+      sim_robot_state: { source: g1-sim/robot_state, queue_size: 1000, queue_policy: backpressure }
     env:
       OUTPUT: ../out/demo-output.mcap

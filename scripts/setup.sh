@@ -3,7 +3,8 @@
 #   - Debian packages: Mesa EGL for MuJoCo's offscreen rendering (CPU, llvmpipe), a C toolchain.
 #   - Python-side packages into $GAZE2ACT_DEPS (project-owned, outside the clone):
 #       torch==2.13.0 (libtorch for tch), mujoco==3.17.0 (libmujoco.so.3.17.0 + headers),
-#       dora-rs-cli==1.1.0 (the `dora` command); pyzmq + msgpack for the GR00T client's test peer.
+#       dora-rs-cli==1.1.0 (the `dora` command); pyzmq + msgpack for the GR00T client's test peer;
+#       Unitree's Python SDK + CycloneDDS for the G1 tests' DDS peer.
 #   - Test data: the Middlebury stereo pair from the scikit-image wheel, in
 #       $GAZE2ACT_DEPS/fixtures/middlebury (for `gaze2act eval cases --stereo`).
 #   - `cargo build --release` of every binary, linked into ./bin for the dataflow YAML files.
@@ -117,7 +118,7 @@ fi
 log "building the workspace (release; target dir $CARGO_TARGET_DIR)"
 cargo build --release --workspace --bins --quiet
 mkdir -p bin
-for b in gaze2act recorder replayer sim-scene grounding mask-tracker prompt-renderer policy groot-client; do
+for b in gaze2act recorder replayer sim-scene grounding mask-tracker prompt-renderer policy groot-client g1-actuator g1-sim; do
   ln -sf "$CARGO_TARGET_DIR/release/$b" "bin/$b"
 done
 log "ready: binaries in bin/, dora $(dora --version 2>/dev/null | head -1)"

@@ -14,6 +14,8 @@
 //!   ids ([`LabelImage`], [`LabelTable`]: `table`, `<object>`, `<object>/<part>`, `g1/<limb>`).
 //! - The gaze ([`GazeSample`]) is the ego projection of the target geom's centre with fixation
 //!   jitter, drift and saccades; it is `None` while the target is occluded (ray cast).
+//! - [`G1Physics`] is the G1 alone (welded base, no scene), its 29 motors in Unitree's order
+//!   under Unitree's PD law: the physics of the simulated robot (`g1-sim`).
 //! - Everything random comes from a ChaCha RNG seeded by `seed`: the same script and seed give
 //!   identical frames.
 //!
@@ -36,6 +38,7 @@ mod camera;
 mod config;
 mod error;
 mod frame;
+mod g1_physics;
 mod gaze;
 mod head;
 mod labels;
@@ -53,6 +56,7 @@ pub use config::{
 };
 pub use error::SimError;
 pub use frame::{GazeSample, RenderTimings, SimFrame, TriggerEvent};
+pub use g1_physics::{G1_JOINT_NAMES, G1_MOTORS, G1Physics, JointCommand, JointMeasurement};
 pub use head::HeadPose;
 pub use labels::{BACKGROUND, LabelImage, LabelTable, label_colour};
 pub use objects::ObjectKind;

@@ -3,9 +3,11 @@
 //! One [`gaze2act_sim::SimScene`] step per `tick` input: the ego and robot frames, the gaze sample,
 //! the triggers heard and the ground-truth label images go out on their ports (see README.md).
 //! The scene script comes from the `SCENE` environment variable or the first node argument.
+//! An optional `robot_state` input (e.g. from `g1-sim`) poses the G1's arms for the next render.
 
 mod node_config;
 mod outputs;
+mod robot_input;
 
 use anyhow::Context as _;
 use dora_node_api::{DoraNode, Event, EventStream};
@@ -16,6 +18,8 @@ use crate::outputs::Outputs;
 
 /// The input that advances the simulation by one step.
 const TICK: &str = "tick";
+/// The optional input whose arm joints pose the G1 for the next render.
+const ROBOT_STATE: &str = "robot_state";
 
 fn main() -> anyhow::Result<()> {
     gaze2act_node_env::init_logging();
@@ -44,8 +48,26 @@ fn run(mut node: DoraNode, mut events: EventStream, config: NodeConfig) -> anyho
         "sim-scene ready"
     );
 
+    let mut robot_joints_failed = false;
     while let Some(event) = events.recv() {
         match event {
+            Event::Input { id, metadata, data } if id.as_str() == ROBOT_STATE => {
+                let posed = robot_input::arm_joints(
+                    ROBOT_STATE,
+                    data.as_array().as_ref(),
+                    &metadata.parameters,
+                )
+                .and_then(|joints| scene.set_robot_joints(&joints).map_err(anyhow::Error::from));
+                match posed {
+                    Ok(()) => robot_joints_failed = false,
+                    // Once per failure streak: a scene without the G1 fails on every message.
+                    Err(e) if !robot_joints_failed => {
+                        tracing::warn!(error = %format!("{e:#}"), "robot_state dropped");
+                        robot_joints_failed = true;
+                    }
+                    Err(e) => tracing::debug!(error = %format!("{e:#}"), "robot_state dropped"),
+                }
+            }
             Event::Input { id, .. } if id.as_str() == TICK => {
                 if scene.is_finished() {
                     if !scene_config.output.loop_episode {
@@ -129,5 +151,71 @@ triggers: [{ time_s: 0.1, keyword: handover, slot: 0 }]
         assert_eq!(count(outputs::TRIGGER), 1);
         assert_eq!(count(outputs::GT_EGO_MASKS), 2);
         assert_eq!(count(outputs::GT_ROBOT_MASKS), 2);
+    }
+
+    /// `robot_state` inputs, valid or not, never stop the scene: without the G1 (as here) or
+    /// with a malformed message they are logged and dropped.
+    #[test]
+    fn robot_state_inputs_are_taken_or_dropped_without_stopping() {
+        use dora_node_api::integration_testing::integration_testing_format::InputData;
+        use gaze2act_messages::{JointLayout, Message as _, RobotState};
+
+        let scene = SceneConfig::from_yaml_str(
+            "duration_s: 0.2\ng1: off\nego_camera: { width: 32, height: 32 }\n\
+             robot_camera: { width: 32, height: 24 }\nobjects: []\n",
+        )
+        .expect("scene");
+        let state = RobotState {
+            layout: JointLayout::g1_arms_and_hands(),
+            positions: vec![0.1; 28],
+            velocities: vec![0.0; 28],
+            stamp_ns: 0,
+        }
+        .encode()
+        .expect("encodes");
+        let robot_state = |t: f64, with_metadata: bool| TimedIncomingEvent {
+            time_offset_secs: t,
+            event: IncomingEvent::Input {
+                id: ROBOT_STATE.into(),
+                metadata: with_metadata.then(|| state.parameters.clone()),
+                data: Some(Box::new(InputData::JsonObject {
+                    data: dora_node_api::serde_json::json!(vec![0.1f32; 56]),
+                    data_type: Some(dora_node_api::serde_json::json!("Float32")),
+                })),
+            },
+        };
+        let tick = |t: f64| TimedIncomingEvent {
+            time_offset_secs: t,
+            event: IncomingEvent::Input {
+                id: TICK.into(),
+                metadata: None,
+                data: None,
+            },
+        };
+        let input = IntegrationTestInput::new(
+            "sim-scene".parse().expect("node id"),
+            vec![
+                robot_state(0.0, true),
+                tick(0.01),
+                robot_state(0.02, false),
+                tick(0.03),
+                tick(0.04),
+            ],
+        );
+        let (tx, mut rx) = output_channel();
+        let (node, events) = DoraNode::init_testing(
+            TestingInput::Input(input),
+            TestingOutput::ToChannel(tx),
+            TestingOptions {
+                skip_output_time_offsets: true,
+            },
+        )
+        .expect("testing node");
+        run(node, events, NodeConfig { scene }).expect("run");
+        let frames = drain_outputs(&mut rx)
+            .iter()
+            .filter(|o| o.get("id").and_then(|v| v.as_str()) == Some(outputs::ROBOT_IMAGE))
+            .count();
+        assert_eq!(frames, 2);
     }
 }
