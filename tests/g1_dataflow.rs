@@ -127,7 +127,10 @@ fn the_actuator_drives_the_simulated_g1_over_dds() -> Result<()> {
             "g1_model: ../shared/",
             &format!("g1_model: {}/../shared/", root.display()),
         );
-    ensure!(sim_config.contains(&format!("domain: {DOMAIN}")), "configs/g1-sim.yml changed shape");
+    ensure!(
+        sim_config.contains(&format!("domain: {DOMAIN}")),
+        "configs/g1-sim.yml changed shape"
+    );
     std::fs::write(dir.path().join("g1-sim.yml"), sim_config)?;
 
     let run = dora_run(dir.path(), &yaml, Duration::from_secs(CHUNK_SECONDS + 14))?;
@@ -143,7 +146,11 @@ fn the_actuator_drives_the_simulated_g1_over_dds() -> Result<()> {
     let sim = states("sim_state")?;
     let actuator = states("actuator_state")?;
     ensure!(sim.len() > 200, "{} g1-sim states\n{log}", sim.len());
-    ensure!(actuator.len() > 100, "{} actuator states\n{log}", actuator.len());
+    ensure!(
+        actuator.len() > 100,
+        "{} actuator states\n{log}",
+        actuator.len()
+    );
 
     let pitch: Vec<f32> = sim.iter().filter_map(left_shoulder_pitch).collect();
     let reached = pitch.iter().copied().fold(f32::INFINITY, f32::min);
@@ -158,12 +165,18 @@ fn the_actuator_drives_the_simulated_g1_over_dds() -> Result<()> {
         "after the chunks stopped the arm is at {last}, not back at the robot's own {OWN_SHOULDER_PITCH}\n{log}"
     );
     // What the actuator read back over DDS is what the simulator had.
-    let read_back = actuator.iter().filter_map(left_shoulder_pitch).fold(f32::INFINITY, f32::min);
+    let read_back = actuator
+        .iter()
+        .filter_map(left_shoulder_pitch)
+        .fold(f32::INFINITY, f32::min);
     ensure!(
         (read_back - reached).abs() < 0.05,
         "the actuator's lowstate saw {read_back}, the simulator {reached}"
     );
-    ensure!(log.contains("action chunk dropped"), "the malformed chunk was not reported\n{log}");
+    ensure!(
+        log.contains("action chunk dropped"),
+        "the malformed chunk was not reported\n{log}"
+    );
     ensure!(log.contains("ramping out"), "no ramp-out was logged\n{log}");
     Ok(())
 }

@@ -51,7 +51,7 @@ fn swing(t: f64, horizon: usize) -> ActionChunk {
 
 fn stats_json(s: &PeriodStats) -> String {
     format!(
-        "{{\"periods\":{},\"median_us\":{:.1},\"p99_us\":{:.1},\"max_us\":{:.1}}}",
+        "{{\"periods\":{},\"median_us\":{:.2},\"p99_us\":{:.1},\"max_us\":{:.1}}}",
         s.periods, s.median_us, s.p99_us, s.max_us
     )
 }
@@ -100,13 +100,19 @@ pub fn run(args: G1StreamBenchArgs) -> Result<()> {
     let nominal = Duration::from_secs_f64(1.0 / args.rate);
     // The loop's epoch is unknown here; its wakes are measured in one span of the same length.
     let n = (args.seconds * args.rate) as usize;
-    let skip = report.wakes.len().saturating_sub(n + (0.5 * args.rate) as usize);
+    let skip = report
+        .wakes
+        .len()
+        .saturating_sub(n + (0.5 * args.rate) as usize);
     let send_wakes: Vec<Duration> = report.wakes.iter().skip(skip).take(n).copied().collect();
     let (Some(send), Some(receive)) = (
         PeriodStats::from_wakes(&send_wakes, nominal),
         PeriodStats::from_wakes(&arrivals, nominal),
     ) else {
-        bail!("too few ticks or arrivals to time ({} arrivals)", arrivals.len());
+        bail!(
+            "too few ticks or arrivals to time ({} arrivals)",
+            arrivals.len()
+        );
     };
     eprintln!("machine: {}", crate::bench_cmd::machine());
     eprintln!(

@@ -93,7 +93,11 @@ fn play(args: PlayArgs) -> Result<()> {
         chunks.len(),
         timeline.duration(),
         config.dds.domain,
-        config.dds.network_interface.as_deref().unwrap_or("all interfaces"),
+        config
+            .dds
+            .network_interface
+            .as_deref()
+            .unwrap_or("all interfaces"),
         if config.dry_run { ", dry run" } else { "" }
     );
 
@@ -122,7 +126,8 @@ fn play(args: PlayArgs) -> Result<()> {
                         ControlEvent::Engaged { .. } => engaged = true,
                         ControlEvent::Tracking => tracking_since = Some(Instant::now()),
                         ControlEvent::RampOut { .. } if tracking_since.is_some() || engaged => {
-                            failure.get_or_insert_with(|| format!("the controller released: {event}"));
+                            failure
+                                .get_or_insert_with(|| format!("the controller released: {event}"));
                         }
                         _ => {}
                     }
@@ -135,7 +140,11 @@ fn play(args: PlayArgs) -> Result<()> {
                         failure.get_or_insert(reason);
                     }
                 }
-                Update::DryRun { phase, weight, arm_q } => {
+                Update::DryRun {
+                    phase,
+                    weight,
+                    arm_q,
+                } => {
                     eprintln!("dry run: {phase:?} weight {weight:.2} arms {arm_q:.3?}");
                 }
                 Update::State(_) => {}

@@ -31,11 +31,12 @@ pub struct Received {
 /// Unitree's topics: `rt/lowstate` and `rt/dex3/*/state` in; `rt/arm_sdk` and
 /// `rt/dex3/*/cmd` out (not in a dry run).
 pub struct Link {
-    // Kept for the participant's lifetime: the readers and writers live inside it.
-    _channels: Channels,
     lowstate: Subscriber<LowState>,
     hand_state: [Subscriber<HandState>; 2],
     writers: Option<Writers>,
+    // The participant the readers and writers live in; declared last so that it is dropped
+    // after them (rustdds logs errors for endpoints that outlive their participant).
+    _channels: Channels,
 }
 
 fn hand_topic(side: Side, cmd: bool) -> &'static str {
@@ -80,10 +81,10 @@ impl Link {
             })
         };
         Ok(Self {
-            _channels: channels,
             lowstate,
             hand_state,
             writers,
+            _channels: channels,
         })
     }
 

@@ -35,7 +35,6 @@ impl LoopbackRobot {
         let arrivals = Arc::new(Mutex::new(Vec::new()));
         let (stop2, arrivals2) = (stop.clone(), arrivals.clone());
         let thread = thread::spawn(move || {
-            let _dds = dds;
             let mut state = LowState {
                 mode_machine: 5,
                 ..LowState::default()
@@ -67,6 +66,10 @@ impl LoopbackRobot {
                 // Poll often: arrival times are only as fine as this.
                 thread::sleep(Duration::from_micros(100));
             }
+            // Endpoints before their participant.
+            drop(arm_sdk);
+            drop(lowstate);
+            drop(dds);
         });
         Ok(Self {
             stop,

@@ -5,6 +5,8 @@
 
 use std::fmt;
 
+use gaze2act_unitree::hg::G1_JOINTS;
+
 /// Joints per group: a G1 arm has 7, a Dex3-1 hand has 7 motors.
 pub const GROUP_DIM: usize = 7;
 
@@ -20,7 +22,7 @@ pub const ARM_SDK_WEIGHT_SLOT: usize = 29;
 pub const BODY_MOTORS: usize = 29;
 
 /// MJCF names of the waist joints, in motor order.
-pub const WAIST_JOINTS: [&str; 3] = ["waist_yaw_joint", "waist_roll_joint", "waist_pitch_joint"];
+pub const WAIST_JOINTS: [&str; 3] = [G1_JOINTS[12], G1_JOINTS[13], G1_JOINTS[14]];
 
 /// A hand or arm side.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -70,24 +72,19 @@ pub enum ArmJointKind {
     Wrist,
 }
 
-const LEFT_ARM_JOINTS: [&str; GROUP_DIM] = [
-    "left_shoulder_pitch_joint",
-    "left_shoulder_roll_joint",
-    "left_shoulder_yaw_joint",
-    "left_elbow_joint",
-    "left_wrist_roll_joint",
-    "left_wrist_pitch_joint",
-    "left_wrist_yaw_joint",
-];
-const RIGHT_ARM_JOINTS: [&str; GROUP_DIM] = [
-    "right_shoulder_pitch_joint",
-    "right_shoulder_roll_joint",
-    "right_shoulder_yaw_joint",
-    "right_elbow_joint",
-    "right_wrist_roll_joint",
-    "right_wrist_pitch_joint",
-    "right_wrist_yaw_joint",
-];
+const LEFT_ARM_JOINTS: [&str; GROUP_DIM] = body_joints(15);
+const RIGHT_ARM_JOINTS: [&str; GROUP_DIM] = body_joints(22);
+
+/// Seven consecutive body joints' names from `first` (the motor index).
+const fn body_joints(first: usize) -> [&'static str; GROUP_DIM] {
+    let mut names = [""; GROUP_DIM];
+    let mut i = 0;
+    while i < GROUP_DIM {
+        names[i] = G1_JOINTS[first + i];
+        i += 1;
+    }
+    names
+}
 /// Dex3-1 motor order (`HandCmd_.motor_cmd[i]`, `dex3_mode` id i).
 const LEFT_HAND_JOINTS: [&str; GROUP_DIM] = [
     "left_hand_thumb_0_joint",

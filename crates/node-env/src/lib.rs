@@ -11,12 +11,13 @@ use std::str::FromStr;
 
 use anyhow::{Context, bail};
 
-/// Logs to stderr (dora captures it per node), filtered by `RUST_LOG`, `info` by default.
+/// Logs to stderr (dora captures it per node), filtered by `RUST_LOG`, `info` by default
+/// (rustdds only its errors: it warns about routine discovery and shutdown events).
 pub fn init_logging() {
     tracing_subscriber::fmt()
         .with_env_filter(
             tracing_subscriber::EnvFilter::try_from_default_env()
-                .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info")),
+                .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info,rustdds=error")),
         )
         .with_writer(std::io::stderr)
         .init();

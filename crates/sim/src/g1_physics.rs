@@ -20,37 +20,7 @@ pub const G1_MOTORS: usize = 29;
 /// The G1's joints in Unitree's motor order: `rt/lowcmd` / `rt/lowstate` index `i` is
 /// `G1_JOINT_NAMES[i]` (0–5 left leg, 6–11 right leg, 12–14 waist, 15–21 left arm, 22–28 right
 /// arm).
-pub const G1_JOINT_NAMES: [&str; G1_MOTORS] = [
-    "left_hip_pitch_joint",
-    "left_hip_roll_joint",
-    "left_hip_yaw_joint",
-    "left_knee_joint",
-    "left_ankle_pitch_joint",
-    "left_ankle_roll_joint",
-    "right_hip_pitch_joint",
-    "right_hip_roll_joint",
-    "right_hip_yaw_joint",
-    "right_knee_joint",
-    "right_ankle_pitch_joint",
-    "right_ankle_roll_joint",
-    "waist_yaw_joint",
-    "waist_roll_joint",
-    "waist_pitch_joint",
-    "left_shoulder_pitch_joint",
-    "left_shoulder_roll_joint",
-    "left_shoulder_yaw_joint",
-    "left_elbow_joint",
-    "left_wrist_roll_joint",
-    "left_wrist_pitch_joint",
-    "left_wrist_yaw_joint",
-    "right_shoulder_pitch_joint",
-    "right_shoulder_roll_joint",
-    "right_shoulder_yaw_joint",
-    "right_elbow_joint",
-    "right_wrist_roll_joint",
-    "right_wrist_pitch_joint",
-    "right_wrist_yaw_joint",
-];
+pub const G1_JOINT_NAMES: [&str; G1_MOTORS] = gaze2act_unitree::hg::G1_JOINTS;
 
 /// One motor's command, as a `MotorCmd_` carries it: `tau = tau + kp·(q − q_meas) + kd·(dq −
 /// dq_meas)` (radians, rad/s, N·m, N·m/rad, N·m·s/rad).

@@ -1,4 +1,5 @@
-//! The node's loop over real DDS on domain 1 over loopback, as Unitree's simulator runs, without
+//! The node's loop over real DDS over loopback (on its own domain, so that tests running in
+//! parallel never see each other; Unitree's simulator uses 1), without
 //! dora: a Rust `rt/arm_sdk` publisher moves the left elbow, and `rt/lowstate` arrives at
 //! ≈500 Hz with valid CRCs.
 
@@ -7,17 +8,19 @@ use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::time::{Duration, Instant};
 
 use g1_sim::{ARM_SDK_WEIGHT_MOTOR, G1SimConfig, run_loop};
-use gaze2act_unitree::dds::{Channels, SIM_DOMAIN, topics};
+use gaze2act_unitree::dds::{Channels, topics};
 use gaze2act_unitree::hg::{LowCmd, LowState, MotorCmd};
 
 const LEFT_ELBOW: usize = 18;
+/// No other test uses this domain.
+const DOMAIN: u16 = 44;
 /// Tells this test's robot apart from any other `rt/lowstate` on the domain.
 const MODE_MACHINE: u8 = 77;
 
 #[test]
 fn lowstate_at_500_hz_and_arm_sdk_moves_the_elbow() {
     let config = G1SimConfig {
-        domain: SIM_DOMAIN,
+        domain: DOMAIN,
         mode_machine: MODE_MACHINE,
         ..G1SimConfig::default()
     };
@@ -41,7 +44,7 @@ fn lowstate_at_500_hz_and_arm_sdk_moves_the_elbow() {
         })
     };
 
-    let dds = Channels::new(SIM_DOMAIN, Some("lo")).expect("a participant on lo");
+    let dds = Channels::new(DOMAIN, Some("lo")).expect("a participant on lo");
     let arm = dds
         .publisher::<LowCmd>(topics::ARM_SDK)
         .expect("arm_sdk writer");
