@@ -84,6 +84,24 @@ with zipfile.ZipFile(found[-1]) as wheel:
 PY
 fi
 
+# --- Unitree's G1 model ----------------------------------------------------------------------
+# Unitree's MJCF and meshes (BSD-3, from unitree_mujoco) are not committed: the checkout finds
+# them beside it in ../shared/models/unitree_g1 (or GAZE2ACT_G1_MODELS). A copy goes to
+# $GAZE2ACT_DEPS/shared/models/unitree_g1, where the simulator also looks (crates/sim/src/robot.rs),
+# so clones elsewhere on this machine (CI's) find them too.
+G1_SRC="${GAZE2ACT_G1_MODELS:-$GAZE2ACT_ROOT/../shared/models/unitree_g1}"
+G1_DST="$GAZE2ACT_DEPS/shared/models/unitree_g1"
+if [ -f "$G1_SRC/g1_29dof.xml" ] && [ ! -f "$G1_DST/g1_29dof.xml" ]; then
+  log "copying Unitree's G1 model from $G1_SRC into $G1_DST"
+  mkdir -p "$(dirname "$G1_DST")"
+  rm -rf "$G1_DST.partial"
+  cp -r "$G1_SRC" "$G1_DST.partial"
+  mv "$G1_DST.partial" "$G1_DST"
+fi
+if [ ! -f "$G1_SRC/g1_29dof.xml" ] && [ ! -f "$G1_DST/g1_29dof.xml" ]; then
+  log "warning: Unitree's G1 model is not in $G1_SRC nor $G1_DST: g1-sim and the G1 tests need it (set GAZE2ACT_G1_MODELS to unitree_mujoco's unitree_robots/g1)"
+fi
+
 # --- Test peers: the GR00T server's wire stack (libzmq, msgpack, numpy) -----------------------
 # crates/groot-client/tests/peers/groot_server.py runs on these; numpy comes with the packages
 # above. A separate folder, so adding them does not reinstall PyTorch.

@@ -120,13 +120,10 @@ fn the_actuator_drives_the_simulated_g1_over_dds() -> Result<()> {
         actuator_config = yaml_path(&root.join("configs/g1-actuator.yml")),
         sim_config = yaml_path(&dir.path().join("g1-sim.yml")),
     );
-    // The shipped simulator settings on this test's own domain.
+    // The shipped simulator settings on this test's own domain (its relative g1_model is
+    // found through GAZE2ACT_ROOT or the deps folder, as for the demo).
     let sim_config = std::fs::read_to_string(root.join("configs/g1-sim.yml"))?
-        .replace("domain: 1 ", &format!("domain: {DOMAIN} "))
-        .replace(
-            "g1_model: ../shared/",
-            &format!("g1_model: {}/../shared/", root.display()),
-        );
+        .replace("domain: 1 ", &format!("domain: {DOMAIN} "));
     ensure!(
         sim_config.contains(&format!("domain: {DOMAIN}")),
         "configs/g1-sim.yml changed shape"

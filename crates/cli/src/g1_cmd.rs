@@ -10,7 +10,7 @@ use anyhow::{Context, Result, bail};
 use clap::{Args, Subcommand};
 use gaze2act_g1_actuator::chunks_file::{self, Timeline};
 use gaze2act_g1_actuator::{ActuatorConfig, Command, Link, Update, control_loop};
-use gaze2act_g1_control::ControlEvent;
+use gaze2act_g1_control::{ChunkRejected, ControlEvent};
 
 #[derive(Args)]
 pub struct G1Args {
@@ -132,13 +132,14 @@ fn play(args: PlayArgs) -> Result<()> {
                         _ => {}
                     }
                 }
-                Update::Rejected(reason) if engaged => {
-                    failure.get_or_insert(format!("chunk refused: {reason}"));
+                // Until the robot's state arrives, keep offering the first chunk.
+                Update::Rejected(reason @ ChunkRejected::NoLowState { .. }) if !engaged => {
+                    if started.elapsed().as_secs_f64() > args.wait_robot {
+                        failure.get_or_insert(format!("{reason} (waited {} s)", args.wait_robot));
+                    }
                 }
                 Update::Rejected(reason) => {
-                    if started.elapsed().as_secs_f64() > args.wait_robot {
-                        failure.get_or_insert(reason);
-                    }
+                    failure.get_or_insert(format!("chunk refused: {reason}"));
                 }
                 Update::DryRun {
                     phase,

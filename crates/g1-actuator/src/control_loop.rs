@@ -7,7 +7,7 @@
 use std::sync::mpsc::{Receiver, TryRecvError};
 use std::time::{Duration, Instant};
 
-use gaze2act_g1_control::{ControlEvent, Controller, Phase, Side, Tick, Ticker};
+use gaze2act_g1_control::{ChunkRejected, ControlEvent, Controller, Phase, Side, Tick, Ticker};
 use gaze2act_messages::{ActionChunk, RobotState};
 
 use crate::{ActuatorConfig, Link};
@@ -26,8 +26,8 @@ pub enum Update {
     /// The measured joints, at `robot_state_hz`.
     State(RobotState),
     Event(ControlEvent),
-    /// A chunk the controller refused, with the reason (the previous target is held).
-    Rejected(String),
+    /// A chunk the controller refused, and why (the previous target is held).
+    Rejected(ChunkRejected),
     /// The command a dry run would have sent, at about 2 Hz (every tick at `debug` level).
     DryRun {
         phase: Phase,
@@ -129,7 +129,7 @@ pub fn run(
                     Err(e) => {
                         report.chunks_rejected += 1;
                         throttled(2, &|| format!("rejected an action chunk: {e}"));
-                        on_update(Update::Rejected(e.to_string()));
+                        on_update(Update::Rejected(e));
                     }
                 },
                 Ok(Command::Chunk(_)) => {}

@@ -140,7 +140,7 @@ fn refuses_to_engage_without_lowstate() {
     let reason = updates
         .iter()
         .find_map(|u| match u {
-            Update::Rejected(r) => Some(r.clone()),
+            Update::Rejected(r) => Some(r.to_string()),
             _ => None,
         })
         .expect("a rejection");

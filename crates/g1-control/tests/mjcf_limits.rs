@@ -40,12 +40,20 @@ fn attribute<'a>(element: &'a str, key: &str) -> Option<&'a str> {
 
 #[test]
 fn arm_and_waist_limits_match_the_g1_mjcf() {
-    let path = std::env::var_os("G1_MJCF")
+    // Beside the checkout, or the copy scripts/setup.sh keeps in the deps folder.
+    let model = "shared/models/unitree_g1/g1_29dof.xml";
+    let beside = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("../../..")
+        .join(model);
+    let deps = std::env::var_os("GAZE2ACT_DEPS")
         .map(PathBuf::from)
         .unwrap_or_else(|| {
-            PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-                .join("../../../shared/models/unitree_g1/g1_29dof.xml")
-        });
+            PathBuf::from(std::env::var_os("HOME").unwrap_or_default()).join(".cache/gaze2act/deps")
+        })
+        .join(model);
+    let path = std::env::var_os("G1_MJCF")
+        .map(PathBuf::from)
+        .unwrap_or(if beside.is_file() { beside } else { deps });
     let Ok(xml) = std::fs::read_to_string(&path) else {
         println!(
             "note: skipping the MJCF cross-check: no G1 model at {} (set G1_MJCF)",

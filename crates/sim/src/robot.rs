@@ -33,7 +33,9 @@ pub(crate) struct G1Files {
 
 /// Finds a model file: an absolute path as is; a relative one against, in order, `GAZE2ACT_ROOT`,
 /// the config's folder and its ancestors, the working directory and its ancestors, and the
-/// repository this crate was built in. Returns the first existing file and every path tried.
+/// repository this crate was built in; last, without its leading `..`s, in the project's deps
+/// folder (`$GAZE2ACT_DEPS`, where `scripts/setup.sh` keeps a copy of `../shared/models` for
+/// clones that are not beside it). Returns the first existing file and every path tried.
 pub(crate) fn resolve_model_path(
     path: &Path,
     base_dir: Option<&Path>,
@@ -60,9 +62,26 @@ pub(crate) fn resolve_model_path(
                 tried.push(candidate);
             }
         }
+        let inside: PathBuf = path
+            .components()
+            .skip_while(|c| matches!(c, std::path::Component::ParentDir))
+            .collect();
+        tried.push(deps_dir().join(inside));
     }
     let found = tried.iter().find(|p| p.is_file()).cloned();
     (found, tried)
+}
+
+/// `$GAZE2ACT_DEPS`, or its default `~/.cache/gaze2act/deps` (scripts/env.sh).
+fn deps_dir() -> PathBuf {
+    if let Some(deps) = std::env::var_os("GAZE2ACT_DEPS") {
+        return PathBuf::from(deps);
+    }
+    let cache = std::env::var_os("XDG_CACHE_HOME").map_or_else(
+        || PathBuf::from(std::env::var_os("HOME").unwrap_or_default()).join(".cache"),
+        PathBuf::from,
+    );
+    cache.join("gaze2act/deps")
 }
 
 /// Writes the attachable G1 copy into `out_dir`.
