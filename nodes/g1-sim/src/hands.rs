@@ -4,6 +4,7 @@
 //! peer that answers `rt/dex3/{left,right}/cmd` with plausible `…/state`, nothing more (no
 //! contact, no load, no gains: `kp`/`kd`/`tau` of the command are ignored).
 
+use gaze2act_g1_control::{G1_LIMITS, Group};
 use gaze2act_unitree::hg::{DEX3_MOTORS, HandCmd, HandState, MotorState, dex3_mode};
 
 /// Which hand.
@@ -13,30 +14,21 @@ pub enum HandSide {
     Right,
 }
 
-/// Dex3-1 joint limits [lower, upper] (rad) in motor order: thumb 0–2, middle 0–1, index 0–1
-/// (Unitree's G1 with-hand URDF, as in `configs/g1-actuator.yml`; its literal numbers, not
-/// multiples of π).
-#[allow(clippy::approx_constant)]
-pub const DEX3_LEFT_LIMITS: [[f64; 2]; DEX3_MOTORS] = [
-    [-1.0472, 1.0472],
-    [-0.7243, 1.0472],
-    [0.0, 1.7453],
-    [-1.5708, 0.0],
-    [-1.7453, 0.0],
-    [-1.5708, 0.0],
-    [-1.7453, 0.0],
-];
-/// See [`DEX3_LEFT_LIMITS`].
-#[allow(clippy::approx_constant)]
-pub const DEX3_RIGHT_LIMITS: [[f64; 2]; DEX3_MOTORS] = [
-    [-1.0472, 1.0472],
-    [-1.0472, 0.7243],
-    [-1.7453, 0.0],
-    [0.0, 1.5708],
-    [0.0, 1.7453],
-    [0.0, 1.5708],
-    [0.0, 1.7453],
-];
+/// Dex3-1 joint limits [lower, upper] (rad) in motor order (thumb 0–2, middle 0–1, index 0–1):
+/// the actuator's own table (`gaze2act_g1_control::G1_LIMITS`, from Unitree's with-hand URDF),
+/// so that the stand-in and the controller agree on where a hand can go.
+pub fn dex3_limits(side: HandSide) -> [[f64; 2]; DEX3_MOTORS] {
+    let group = match side {
+        HandSide::Left => Group::LeftHand,
+        HandSide::Right => Group::RightHand,
+    };
+    group.joint_names().map(|name| {
+        G1_LIMITS
+            .iter()
+            .find(|(joint, _, _)| *joint == name)
+            .map_or([0.0, 0.0], |&(_, lo, hi)| [f64::from(lo), f64::from(hi)])
+    })
+}
 
 /// Why a hand command was dropped.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
@@ -62,7 +54,7 @@ pub struct Dex3StandIn {
 impl Dex3StandIn {
     /// At rest at the position closest to 0 inside the limits.
     pub fn new(side: HandSide, time_constant_s: f64) -> Self {
-        let rest = Self::limits_of(side).map(|[lo, hi]| 0.0f64.clamp(lo, hi));
+        let rest = dex3_limits(side).map(|[lo, hi]| 0.0f64.clamp(lo, hi));
         Self {
             side,
             time_constant_s,
@@ -74,19 +66,12 @@ impl Dex3StandIn {
         }
     }
 
-    fn limits_of(side: HandSide) -> [[f64; 2]; DEX3_MOTORS] {
-        match side {
-            HandSide::Left => DEX3_LEFT_LIMITS,
-            HandSide::Right => DEX3_RIGHT_LIMITS,
-        }
-    }
-
     pub fn side(&self) -> HandSide {
         self.side
     }
 
     pub fn limits(&self) -> [[f64; 2]; DEX3_MOTORS] {
-        Self::limits_of(self.side)
+        dex3_limits(self.side)
     }
 
     /// Takes a command: its 7 `q` become the (clamped) targets; a rejected one is counted.

@@ -17,7 +17,7 @@ mod sim;
 
 pub use config::{ConfigError, G1SimConfig, OwnGains, PdGains};
 pub use dds_loop::{LoopStats, run_loop};
-pub use hands::{DEX3_LEFT_LIMITS, DEX3_RIGHT_LIMITS, Dex3StandIn, HandRejection, HandSide};
+pub use hands::{Dex3StandIn, HandRejection, HandSide, dex3_limits};
 pub use robot::{
     ARM_SDK_FIRST_MOTOR, ARM_SDK_WEIGHT_MOTOR, DropCounts, OnboardController, Rejection,
 };

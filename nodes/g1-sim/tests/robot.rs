@@ -2,7 +2,7 @@
 //! `rt/lowcmd` override and the Dex3 stand-in, on Unitree's G1 MJCF
 //! (`../shared/models/unitree_g1/g1_29dof.xml`; CI has it).
 
-use g1_sim::{ARM_SDK_WEIGHT_MOTOR, DEX3_LEFT_LIMITS, G1Sim, G1SimConfig, HandSide};
+use g1_sim::{ARM_SDK_WEIGHT_MOTOR, G1Sim, G1SimConfig, HandSide, dex3_limits};
 use gaze2act_sim::G1_MOTORS;
 use gaze2act_unitree::hg::{HandCmd, LowCmd, MotorCmd};
 
@@ -159,7 +159,7 @@ fn hand_stand_in_converges_to_the_clamped_target() {
     sim.on_hand_cmd(HandSide::Left, &cmd).expect("valid");
     run_for(&mut sim, 0.5);
     // Thumb 1 clamps to its upper limit (1.0472), index 0 to its lower one (-1.5708).
-    let limits = DEX3_LEFT_LIMITS;
+    let limits = dex3_limits(HandSide::Left);
     let expected = [0.4, limits[1][1], 1.0, -0.5, -0.7, limits[5][0], -1.0];
     let q = sim.hand(HandSide::Left).positions();
     for (a, e) in q.iter().zip(expected) {
