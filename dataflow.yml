@@ -1,49 +1,66 @@
-# The live rig (DESIGN.md §1). Start it with `dora up && dora start dataflow.yml`.
+# The live rig (DESIGN.md §1): Aria glasses, the robot's RealSense camera, a microphone, the G1.
+# Start it with `dora up && dora start dataflow.yml`. Without the hardware, run
+# configs/sim-rig.yml (everything simulated) or the demo (./scripts/demo.sh, a replay).
 #
-# Stages are added here as they land. Until the device nodes (aria-capture, realsense-capture,
-# voice-trigger) exist, the MuJoCo scene stands in for all three: it emits the same topics with
-# the same contracts (DESIGN.md §2). `g1-sim` stands in for the robot: the G1 in MuJoCo on
-# Unitree DDS (domain 1, loopback), so the actuator's real DDS path runs; the scene poses its G1
-# from g1-sim's joints, so the robot camera sees the arm move. The recorder keeps every topic
-# of the session under out/.
+#  aria-capture ──image, raw_gaze, calibration──> aria-view ──ego_image, gaze──┐
+#  realsense-capture ──robot_image───────────────────────────────────────────────┼──> grounding
+#  voice-trigger ──trigger───────────────────────────────────────────────────────┘      │ targets
+#  mask-tracker ──tracked_targets──> prompt-renderer ──prompted_image──> policy <─────────┘
+#  policy ──action_chunk──> g1-actuator ──rt/arm_sdk, rt/dex3/*/cmd (DDS, domain 0)──> the G1
+#  recorder (out/session-{timestamp}.mcap) <── every topic
 #
-#  sim-scene ──ego_image, gaze, robot_image, trigger──> grounding ──targets──> mask-tracker
-#     │                                                                          │ tracked_targets
-#     └──robot_image──────────────────────────────────────────────────> prompt-renderer
-#                                                                                │ prompted_image
-#  policy <── prompted_image, tracked_targets, robot_state ───────────────────────┘
-#     │ action_chunk
-#  g1-actuator ──rt/arm_sdk, rt/dex3/*/cmd (DDS)──> g1-sim ──robot_state──> sim-scene
-#     └──robot_state (from rt/lowstate)──> policy
-#  recorder (out/session-{timestamp}.mcap) <── all of the above
+# Every stage shares one clock, the host's UNIX time: aria-capture rebases the glasses' device
+# clock onto it (CLOCK: host), the camera and the microphone stamp on it.
 #
-# The policy runs a checkpoint of `gaze2act train`: make one first with
-#   bin/gaze2act train --config configs/train-sim-reach.yml --out out/sim-reach
-# (or set CHECKPOINT; nodes/groot-client swaps in for a GR00T server, see its README).
-# On the real robot: drop g1-sim, and give g1-actuator DOMAIN "0" and the NETWORK_INTERFACE
-# facing the G1 (see nodes/g1-actuator/README.md).
-#
-# Perception settings: configs/perception.yml (prompt mode: one line there, or MODE below).
-# Live queues keep what a stage needs: the trigger and gaze lossless, camera frames bounded.
+# Each device node, started without its device, says so in its log and what to check
+# (nodes/*/README.md). Before the first session:
+#   - the policy checkpoint: bin/gaze2act train … (see configs/sim-rig.yml), or a GR00T server
+#     through nodes/groot-client;
+#   - the G1's network interface below (NETWORK_INTERFACE), with the robot in its arm-SDK mode;
+#   - Aria Gen1 glasses need a host gaze model (ET_MODEL, nodes/aria-capture/README.md).
 nodes:
-  - id: sim-scene
-    path: bin/sim-scene
-    inputs:
-      tick: dora/timer/millis/100
-      # The simulated robot's arms (latest only).
-      robot_state: { source: g1-sim/robot_state, queue_size: 1 }
-    outputs: [ego_image, gaze, robot_image, trigger]
+  - id: aria-capture
+    path: bin/aria-capture
+    outputs: [image, raw_gaze, calibration]
     env:
-      SCENE: configs/sim/scene-default.yml
-      LOOP: "true"
+      SOURCE: live
+      DEVICE: gen2           # gen1 needs ET_MODEL
+      INTERFACE: usb
+      CLOCK: host
+
+  - id: aria-view
+    path: bin/aria-view
+    inputs:
+      image: { source: aria-capture/image, queue_size: 4 }
+      raw_gaze: { source: aria-capture/raw_gaze, queue_size: 300, queue_policy: backpressure }
+      calibration: { source: aria-capture/calibration, queue_size: 10 }
+    outputs: [ego_image, gaze]
+    env:
+      ORIENTATION: upright
+      DEFAULT_DEPTH_M: "0.8"  # arm's length, for gaze without vergence depth
+      ENCODING: jpeg          # the grounding stage buffers 2 s of ego frames
+
+  - id: realsense-capture
+    path: bin/realsense-capture
+    outputs: [robot_image]
+    env:
+      WIDTH: "640"
+      HEIGHT: "480"
+      FPS: "30"
+
+  - id: voice-trigger
+    path: bin/voice-trigger
+    outputs: [trigger]
+    env:
+      CONFIG: configs/voice-trigger.yml
 
   - id: grounding
     path: bin/grounding
     inputs:
-      ego_image: { source: sim-scene/ego_image, queue_size: 60 }
-      gaze: { source: sim-scene/gaze, queue_size: 300, queue_policy: backpressure }
-      robot_image: { source: sim-scene/robot_image, queue_size: 4 }
-      trigger: { source: sim-scene/trigger, queue_size: 10, queue_policy: backpressure }
+      ego_image: { source: aria-view/ego_image, queue_size: 60 }
+      gaze: { source: aria-view/gaze, queue_size: 300, queue_policy: backpressure }
+      robot_image: { source: realsense-capture/robot_image, queue_size: 4 }
+      trigger: { source: voice-trigger/trigger, queue_size: 10, queue_policy: backpressure }
     outputs: [targets]
     env:
       CONFIG: configs/perception.yml
@@ -51,10 +68,9 @@ nodes:
   - id: mask-tracker
     path: bin/mask-tracker
     inputs:
-      robot_image: { source: sim-scene/robot_image, queue_size: 100, queue_policy: backpressure }
+      robot_image: { source: realsense-capture/robot_image, queue_size: 100, queue_policy: backpressure }
       targets: { source: grounding/targets, queue_size: 10, queue_policy: backpressure }
-      # Connected: frames after a trigger wait for its grounding (SYNC_TIMEOUT_S at most).
-      trigger: { source: sim-scene/trigger, queue_size: 10, queue_policy: backpressure }
+      trigger: { source: voice-trigger/trigger, queue_size: 10, queue_policy: backpressure }
     outputs: [tracked_targets]
     env:
       CONFIG: configs/perception.yml
@@ -63,7 +79,7 @@ nodes:
   - id: prompt-renderer
     path: bin/prompt-renderer
     inputs:
-      robot_image: { source: sim-scene/robot_image, queue_size: 100, queue_policy: backpressure }
+      robot_image: { source: realsense-capture/robot_image, queue_size: 100, queue_policy: backpressure }
       targets: { source: mask-tracker/tracked_targets, queue_size: 100, queue_policy: backpressure }
     outputs: [prompted_image]
     env:
@@ -80,7 +96,7 @@ nodes:
     outputs: [action_chunk]
     env:
       CHECKPOINT: out/sim-reach/checkpoint
-      INSTRUCTION: reach for the outlined cup
+      INSTRUCTION: handover the outlined object
 
   - id: g1-actuator
     path: bin/g1-actuator
@@ -89,27 +105,22 @@ nodes:
     outputs: [robot_state]
     env:
       CONFIG: configs/g1-actuator.yml
-      DOMAIN: "1"
-      NETWORK_INTERFACE: lo
-
-  - id: g1-sim
-    path: bin/g1-sim
-    outputs: [robot_state]
-    env:
-      CONFIG: configs/g1-sim.yml
+      DOMAIN: "0"
+      NETWORK_INTERFACE: eth0   # the port facing the G1 (192.168.123.x)
 
   - id: recorder
     path: bin/recorder
     inputs:
-      ego_image: { source: sim-scene/ego_image, queue_size: 100, queue_policy: backpressure }
-      gaze: { source: sim-scene/gaze, queue_size: 100, queue_policy: backpressure }
-      robot_image: { source: sim-scene/robot_image, queue_size: 100, queue_policy: backpressure }
-      trigger: { source: sim-scene/trigger, queue_size: 100, queue_policy: backpressure }
+      ego_image: { source: aria-view/ego_image, queue_size: 100, queue_policy: backpressure }
+      gaze: { source: aria-view/gaze, queue_size: 300, queue_policy: backpressure }
+      raw_gaze: { source: aria-capture/raw_gaze, queue_size: 300, queue_policy: backpressure }
+      calibration: { source: aria-capture/calibration, queue_size: 10, queue_policy: backpressure }
+      robot_image: { source: realsense-capture/robot_image, queue_size: 100, queue_policy: backpressure }
+      trigger: { source: voice-trigger/trigger, queue_size: 100, queue_policy: backpressure }
       targets: { source: grounding/targets, queue_size: 100, queue_policy: backpressure }
       tracked_targets: { source: mask-tracker/tracked_targets, queue_size: 100, queue_policy: backpressure }
       prompted_image: { source: prompt-renderer/prompted_image, queue_size: 100, queue_policy: backpressure }
       action_chunk: { source: policy/action_chunk, queue_size: 100, queue_policy: backpressure }
       robot_state: { source: g1-actuator/robot_state, queue_size: 100, queue_policy: backpressure }
-      sim_robot_state: { source: g1-sim/robot_state, queue_size: 100, queue_policy: backpressure }
     env:
       OUTPUT: out/session-{timestamp}.mcap

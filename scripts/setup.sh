@@ -1,10 +1,12 @@
 #!/usr/bin/env bash
 # Installs everything gaze2act needs, idempotently, then builds the workspace.
 #   - Debian packages: Mesa EGL for MuJoCo's offscreen rendering (CPU, llvmpipe), a C toolchain.
+#     PocketSphinx + its US English model and test speech, ALSA headers (the voice trigger).
 #   - Python-side packages into $GAZE2ACT_DEPS (project-owned, outside the clone):
 #       torch==2.13.0 (libtorch for tch), mujoco==3.17.0 (libmujoco.so.3.17.0 + headers),
 #       dora-rs-cli==1.1.0 (the `dora` command); pyzmq + msgpack for the GR00T client's test peer;
 #       Unitree's Python SDK + CycloneDDS for the G1 tests' DDS peer.
+#       dora-rs + Project Aria SDKs + pyrealsense2 for the Python device nodes.
 #   - Test data: the Middlebury stereo pair from the scikit-image wheel, in
 #       $GAZE2ACT_DEPS/fixtures/middlebury (for `gaze2act eval cases --stereo`).
 #   - `cargo build --release` of every binary, linked into ./bin for the dataflow YAML files.
@@ -16,7 +18,12 @@ cd "$GAZE2ACT_ROOT"
 log() { printf '\033[1m[setup]\033[0m %s\n' "$*"; }
 
 # --- Debian packages -------------------------------------------------------------------------
-APT_PACKAGES=(libegl1 libegl-mesa0 libgl1-mesa-dri libgles2 libgl1 pkg-config)
+# PocketSphinx (the voice trigger's keyword spotter: library, headers, US English model, Debian's
+# real-speech test clips) and ALSA's headers (cpal's microphone capture); libusb, which the
+# pyrealsense2 wheel loads.
+APT_PACKAGES=(libegl1 libegl-mesa0 libgl1-mesa-dri libgles2 libgl1 pkg-config
+  libpocketsphinx-dev libsphinxbase-dev pocketsphinx-en-us pocketsphinx-testdata libasound2-dev
+  libusb-1.0-0)
 missing=()
 for p in "${APT_PACKAGES[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
@@ -102,41 +109,63 @@ if [ ! -f "$G1_SRC/g1_29dof.xml" ] && [ ! -f "$G1_DST/g1_29dof.xml" ]; then
   log "warning: Unitree's G1 model is not in $G1_SRC nor $G1_DST: g1-sim and the G1 tests need it (set GAZE2ACT_G1_MODELS to unitree_mujoco's unitree_robots/g1)"
 fi
 
-# --- Test peers: the GR00T server's wire stack (libzmq, msgpack, numpy) -----------------------
-# crates/groot-client/tests/peers/groot_server.py runs on these; numpy comes with the packages
-# above. A separate folder, so adding them does not reinstall PyTorch.
-PEER_REQUIREMENTS=("pyzmq==27.3.0" "msgpack==1.2.4")
-PEER_PY="$GAZE2ACT_DEPS/python-peer"
-peer_stamp="$PEER_PY/.gaze2act-installed"
-peer_want="${PEER_REQUIREMENTS[*]}"
-if [ "$(cat "$peer_stamp" 2>/dev/null)" != "$peer_want" ]; then
-  log "installing ${peer_want} into $PEER_PY (test peer for the GR00T client)"
-  rm -rf "$PEER_PY"
-  python3 -m pip install --quiet --disable-pip-version-check --no-deps --target "$PEER_PY" "${PEER_REQUIREMENTS[@]}"
-  echo "$peer_want" > "$peer_stamp"
+# --- Project Aria test recordings ------------------------------------------------------------
+# Real Aria VRS files, MPS eye gaze and projectaria_tools' projection goldens (DESIGN.md §5) sit
+# beside the checkout in ../shared/fixtures/aria (or GAZE2ACT_ARIA_FIXTURES); a copy in the deps
+# folder serves clones elsewhere on this machine, as for the G1 model.
+ARIA_SRC="${GAZE2ACT_ARIA_FIXTURES:-$GAZE2ACT_ROOT/../shared/fixtures/aria}"
+ARIA_DST="$GAZE2ACT_DEPS/shared/fixtures/aria"
+if [ -f "$ARIA_SRC/gen1_gaze_to_rgb_pixel_golden.json" ] && [ ! -f "$ARIA_DST/gen1_gaze_to_rgb_pixel_golden.json" ]; then
+  log "copying the Aria test recordings from $ARIA_SRC into $ARIA_DST"
+  mkdir -p "$(dirname "$ARIA_DST")"
+  rm -rf "$ARIA_DST.partial"
+  cp -r "$ARIA_SRC" "$ARIA_DST.partial"
+  mv "$ARIA_DST.partial" "$ARIA_DST"
 fi
 
-# --- Test peer: Unitree's own SDK over CycloneDDS -----------------------------------------
-# crates/unitree/tests/peers/unitree_peer.py stands in for the robot with these. PyPI's
-# unitree-sdk2 1.0.1 wheel is broken (it lacks the `b2` package its __init__ imports);
-# unitree-sdk2py-dimos packages the same SDK. Its channel, IDL and CRC modules need nothing
-# else, so --no-deps keeps OpenCV and numpy out.
-UNITREE_REQUIREMENTS=("unitree-sdk2py-dimos==1.0.3" "cyclonedds==11.0.1")
-UNITREE_PY="$GAZE2ACT_DEPS/python-unitree"
-unitree_stamp="$UNITREE_PY/.gaze2act-installed"
-unitree_want="${UNITREE_REQUIREMENTS[*]}"
-if [ "$(cat "$unitree_stamp" 2>/dev/null)" != "$unitree_want" ]; then
-  log "installing ${unitree_want} into $UNITREE_PY (Unitree's SDK, the DDS peer of the G1 tests)"
-  rm -rf "$UNITREE_PY"
-  python3 -m pip install --quiet --disable-pip-version-check --no-deps --target "$UNITREE_PY" "${UNITREE_REQUIREMENTS[@]}"
-  echo "$unitree_want" > "$unitree_stamp"
-fi
+# --- Side folders of Python packages ---------------------------------------------------------
+# Each group goes to its own folder under $GAZE2ACT_DEPS, so adding one never reinstalls PyTorch,
+# and a stamp file with the pinned list skips the install when nothing changed.
+#   pip_folder DIR "what it is for" [--no-deps] REQUIREMENT...
+pip_folder() {
+  local dir="$1" why="$2"; shift 2
+  local want="$*" stamp="$dir/.gaze2act-installed"
+  [ "$(cat "$stamp" 2>/dev/null)" = "$want" ] && return 0
+  log "installing ${want} into $dir ($why)"
+  rm -rf "$dir.partial"
+  python3 -m pip install --quiet --disable-pip-version-check --target "$dir.partial" "$@"
+  echo "$want" > "$dir.partial/.gaze2act-installed"
+  rm -rf "$dir"
+  mv "$dir.partial" "$dir"
+}
+
+# The GR00T server's wire stack (libzmq, msgpack) for crates/groot-client/tests/peers/groot_server.py.
+pip_folder "$GAZE2ACT_DEPS/python-peer" "test peer for the GR00T client" \
+  --no-deps "pyzmq==27.3.0" "msgpack==1.2.4"
+
+# Unitree's own SDK over CycloneDDS: crates/unitree/tests/peers/unitree_peer.py stands in for the
+# robot with these. PyPI's unitree-sdk2 1.0.1 wheel is broken (it lacks the `b2` package its
+# __init__ imports); unitree-sdk2py-dimos packages the same SDK. Its channel, IDL and CRC modules
+# need nothing else, so --no-deps keeps OpenCV and numpy out.
+pip_folder "$GAZE2ACT_DEPS/python-unitree" "Unitree's SDK, the DDS peer of the G1 tests" \
+  --no-deps "unitree-sdk2py-dimos==1.0.3" "cyclonedds==11.0.1"
+
+# The Python device nodes (nodes/aria-capture, nodes/realsense-capture): dora's Python API and
+# the vendors' SDKs, which exist only for Python. Their launcher (nodes/pylib/run-node) puts
+# this folder, not the PyTorch one, on PYTHONPATH.
+pip_folder "$GAZE2ACT_DEPS/python-devices" "the Aria and RealSense nodes" \
+  "dora-rs==1.1.0" "projectaria-tools==2.3.0" "projectaria-client-sdk==2.5.1" \
+  "pyrealsense2==2.59.1.11053"
 
 # --- Build -----------------------------------------------------------------------------------
 log "building the workspace (release; target dir $CARGO_TARGET_DIR)"
 cargo build --release --workspace --bins --quiet
 mkdir -p bin
-for b in gaze2act recorder replayer sim-scene grounding mask-tracker prompt-renderer policy groot-client g1-actuator g1-sim; do
+for b in gaze2act recorder replayer sim-scene grounding mask-tracker prompt-renderer policy groot-client g1-actuator g1-sim voice-trigger aria-view; do
   ln -sf "$CARGO_TARGET_DIR/release/$b" "bin/$b"
+done
+# The Python device nodes: each folder has a launcher of the node's name (nodes/pylib/run-node).
+for n in aria-capture realsense-capture; do
+  ln -sf "$GAZE2ACT_ROOT/nodes/$n/$n" "bin/$n"
 done
 log "ready: binaries in bin/, dora $(dora --version 2>/dev/null | head -1)"

@@ -104,7 +104,7 @@ impl AriaCalibration {
         };
         let text = std::fs::read_to_string(path).map_err(|e| {
             file_error(format!(
-                "{e} (write one with `aria_capture.py write-calib`, see nodes/aria-capture)"
+                "{e} (write one with `bin/aria-capture write-calib --vrs FILE.vrs --out CALIB.json`)"
             ))
         })?;
         Self::from_json(&text).map_err(|e| file_error(e.to_string()))

@@ -58,4 +58,9 @@ impl GazeProjector {
     pub fn pixel(&self, gaze: &EyeGaze) -> Option<PixelPoint> {
         self.sensor_pixel(gaze).map(|px| self.view.pixel(px))
     }
+
+    /// [`Self::pixel`] at full precision.
+    pub fn pixel_f64(&self, gaze: &EyeGaze) -> Option<[f64; 2]> {
+        self.sensor_pixel(gaze).map(|px| self.view.pixel_f64(px))
+    }
 }

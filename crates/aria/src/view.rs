@@ -47,11 +47,16 @@ impl View {
 
     /// A sensor pixel in this view's image.
     pub fn pixel(&self, px: SensorPixel) -> PixelPoint {
-        let (u, v) = match self.orientation {
-            Orientation::Sensor => (px.u, px.v),
-            Orientation::Upright => (f64::from(self.sensor_height) - 1.0 - px.v, px.u),
-        };
+        let [u, v] = self.pixel_f64(px);
         PixelPoint::new(u as f32, v as f32)
+    }
+
+    /// [`Self::pixel`] at full precision, for tools that print it.
+    pub fn pixel_f64(&self, px: SensorPixel) -> [f64; 2] {
+        match self.orientation {
+            Orientation::Sensor => [px.u, px.v],
+            Orientation::Upright => [f64::from(self.sensor_height) - 1.0 - px.v, px.u],
+        }
     }
 
     /// A sensor-orientation frame turned into this view. Raw encodings only (`rgb8`, `bgr8`,

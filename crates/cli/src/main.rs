@@ -13,7 +13,10 @@
 //! - `gaze2act train` — train the policy (simulated ambiguous-target task, or recordings).
 //! - `gaze2act g1 play` — play a file of action chunks on the G1 (or g1-sim) with the actuator's
 //!   safety; `gaze2act bench g1-stream` times its command stream.
+//! - `gaze2act aria project` — Aria eye gaze to an RGB pixel with a device's calibration.
+//! - `gaze2act voice detect` — spot keywords in a recording (how a keyword is tuned).
 
+mod aria_cmd;
 mod bench_cmd;
 mod bench_g1;
 mod bench_ground;
@@ -30,6 +33,7 @@ mod render_cmd;
 mod report_cmd;
 mod segment_cmd;
 mod train;
+mod voice_cmd;
 
 use clap::{Parser, Subcommand};
 
@@ -64,6 +68,10 @@ enum Command {
     Train(train::TrainArgs),
     /// Drive the Unitree G1 (or g1-sim) from the command line: play action chunks.
     G1(g1_cmd::G1Args),
+    /// Project Aria tools: eye gaze to an RGB pixel with a device's calibration.
+    Aria(aria_cmd::AriaArgs),
+    /// Voice trigger tools: spot keywords in a recording (tune thresholds), list microphones.
+    Voice(voice_cmd::VoiceArgs),
 }
 
 fn main() -> std::process::ExitCode {
@@ -75,6 +83,7 @@ fn main() -> std::process::ExitCode {
         .init();
     let result = match Cli::parse().command {
         Command::Recording(args) => recording_cmd::run(args),
+        Command::Aria(args) => aria_cmd::run(args),
         Command::Bench(args) => bench_cmd::run(args),
         Command::Ground(args) => ground_cmd::run(args),
         Command::Render(args) => render_cmd::run(args),
@@ -83,6 +92,7 @@ fn main() -> std::process::ExitCode {
         Command::Policy(args) => policy_cmd::run(args),
         Command::Train(args) => train::run(args),
         Command::G1(args) => g1_cmd::run(args),
+        Command::Voice(args) => voice_cmd::run(args),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,

@@ -20,6 +20,9 @@ pub struct Gaze {
     pub confidence: Option<f32>,
     /// `seq` of the ego frame the sample belongs to, when known.
     pub ego_seq: Option<u64>,
+    /// The ego camera whose pixels `point` is in (the frames' `frame_id`, e.g.
+    /// `aria/camera-rgb`), when the sender names it.
+    pub frame_id: Option<String>,
 }
 
 impl Message for Gaze {
@@ -41,6 +44,9 @@ impl Message for Gaze {
         }
         if let Some(seq) = self.ego_seq {
             params = params.u64("ego_seq", seq);
+        }
+        if let Some(frame_id) = &self.frame_id {
+            params = params.str("frame_id", frame_id);
         }
         let array: ArrayRef = Arc::new(Float32Array::from(vec![self.point.u, self.point.v]));
         Ok(Encoded {
@@ -76,6 +82,7 @@ impl Message for Gaze {
             stamp_ns: f.u64("stamp_ns")?,
             confidence,
             ego_seq: f.opt_u64("ego_seq")?,
+            frame_id: f.opt_str("frame_id")?.map(str::to_owned),
         })
     }
 }

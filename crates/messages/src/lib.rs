@@ -6,7 +6,8 @@
 //! | type | Arrow payload | metadata parameters |
 //! |---|---|---|
 //! | [`Image`] | `UInt8` row-major HWC (or JPEG bytes) | `encoding`, `width`, `height`, `frame_id`, `stamp_ns`, `seq` |
-//! | [`Gaze`] | `Float32 [u, v]`, ego-image pixels | `stamp_ns`, `confidence`?, `ego_seq`? |
+//! | [`DepthImage`] | `UInt16` row-major H×W sensor units (0 = none) | `encoding` (`mono16`), `width`, `height`, `depth_scale_m`, `frame_id`, `stamp_ns`, `seq` |
+//! | [`Gaze`] | `Float32 [u, v]`, ego-image pixels | `stamp_ns`, `confidence`?, `ego_seq`?, `frame_id`? |
 //! | [`Trigger`] | `Utf8 [keyword]` | `slot`, `stamp_ns` |
 //! | [`Targets`] | `Struct`, one row per slot (RLE masks) | `stamp_ns`, `frame_seq`? |
 //! | [`ActionChunk`] | `Float32` H×D row-major | `horizon`, `joint_groups`, `group_dims`, `joint_lower`, `joint_upper`, `dt`, `stamp_ns` |
@@ -18,7 +19,7 @@
 //! ```
 //! use gaze2act_messages::{Gaze, Message, PixelPoint};
 //!
-//! let gaze = Gaze { point: PixelPoint::new(320.5, 240.0), stamp_ns: 7, confidence: Some(0.9), ego_seq: Some(3) };
+//! let gaze = Gaze { point: PixelPoint::new(320.5, 240.0), stamp_ns: 7, confidence: Some(0.9), ego_seq: Some(3), frame_id: Some("aria/camera-rgb".into()) };
 //! let encoded = gaze.encode()?;
 //! let back = Gaze::decode("aria/gaze", encoded.array.as_ref(), &encoded.parameters)?;
 //! assert_eq!(back, gaze);
@@ -26,6 +27,7 @@
 //! ```
 
 mod action;
+mod depth;
 mod error;
 mod frame;
 mod gaze;
@@ -38,6 +40,7 @@ mod targets;
 mod trigger;
 
 pub use action::ActionChunk;
+pub use depth::DepthImage;
 pub use dora_message::metadata::{MetadataParameters, Parameter};
 pub use error::{DecodeError, EncodeError};
 pub use frame::{Image, ImageEncoding};

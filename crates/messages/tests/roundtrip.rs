@@ -77,11 +77,13 @@ fn gaze_round_trips_with_and_without_optional_fields() {
         stamp_ns: 99,
         confidence: Some(0.75),
         ego_seq: Some(8),
+        frame_id: Some("aria/camera-rgb".into()),
     };
     assert_eq!(round_trip(&full), full);
     let bare = Gaze {
         confidence: None,
         ego_seq: None,
+        frame_id: None,
         ..full
     };
     assert_eq!(round_trip(&bare), bare);

@@ -96,6 +96,7 @@ pub fn frame_messages(
             stamp_ns: stamp,
             confidence: Some(sample.confidence),
             ego_seq: Some(frame.seq),
+            frame_id: Some(EGO_FRAME_ID.into()),
         };
         messages.push((GAZE, gaze.encode().context("gaze")?));
     }

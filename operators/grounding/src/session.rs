@@ -215,6 +215,7 @@ mod tests {
             stamp_ns: stamp_ms * MS,
             confidence: Some(0.9),
             ego_seq,
+            frame_id: None,
         }
     }
 
