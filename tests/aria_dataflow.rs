@@ -9,39 +9,19 @@
 //! trigger. Also the Python side's own unit tests.
 
 use std::collections::BTreeMap;
-use std::path::{Path, PathBuf};
-use std::process::Command;
+use std::path::Path;
 use std::sync::Arc;
 use std::time::Duration;
 
 use anyhow::{Context, Result, bail, ensure};
 use arrow::array::{ArrayRef, StringArray};
-use gaze2act_dataflow_tests::{binary, dora_run, repo_root, yaml_path};
+use gaze2act_dataflow_tests::{aria_fixtures, binary, dora_run, repo_root, yaml_path};
 use gaze2act_messages::{
     Gaze, Image, ImageEncoding, Message, MetadataParameters, Parameter, TargetStatus, Targets,
 };
 use gaze2act_recording::{MessageRecord, RecordedMessage, RecordingReader, RecordingWriter};
 
 const TOLERANCE_PX: f64 = 0.05;
-
-/// The Aria fixtures: `GAZE2ACT_ARIA_FIXTURES`, `../shared/fixtures/aria` beside the checkout,
-/// or the copy scripts/setup.sh keeps in the deps folder.
-fn fixtures() -> Result<PathBuf> {
-    let deps = std::env::var_os("GAZE2ACT_DEPS").map(PathBuf::from).or_else(|| {
-        std::env::var_os("HOME").map(|h| PathBuf::from(h).join(".cache/gaze2act/deps"))
-    });
-    let candidates: Vec<PathBuf> = std::env::var_os("GAZE2ACT_ARIA_FIXTURES")
-        .map(PathBuf::from)
-        .into_iter()
-        .chain([repo_root().join("../shared/fixtures/aria")])
-        .chain(deps.map(|d| d.join("shared/fixtures/aria")))
-        .collect();
-    candidates
-        .iter()
-        .find(|d| d.join("gen1_gaze_to_rgb_pixel_golden.json").is_file())
-        .cloned()
-        .with_context(|| format!("the Aria fixtures are in none of {candidates:?}: run scripts/setup.sh"))
-}
 
 fn by_topic(messages: &[RecordedMessage]) -> BTreeMap<&str, Vec<&RecordedMessage>> {
     let mut map = BTreeMap::<&str, Vec<&RecordedMessage>>::new();
@@ -51,18 +31,31 @@ fn by_topic(messages: &[RecordedMessage]) -> BTreeMap<&str, Vec<&RecordedMessage
     map
 }
 
-fn decode_all<T: Message>(topic: &str, map: &BTreeMap<&str, Vec<&RecordedMessage>>) -> Result<Vec<T>> {
+fn decode_all<T: Message>(
+    topic: &str,
+    map: &BTreeMap<&str, Vec<&RecordedMessage>>,
+) -> Result<Vec<T>> {
     map.get(topic)
         .map(Vec::as_slice)
         .unwrap_or_default()
         .iter()
-        .map(|m| T::decode(topic, m.array.as_ref(), &m.parameters).with_context(|| format!("decoding `{topic}`")))
+        .map(|m| {
+            T::decode(topic, m.array.as_ref(), &m.parameters)
+                .with_context(|| format!("decoding `{topic}`"))
+        })
         .collect()
 }
 
 /// An aria-capture → aria-view chain named `{name}-capture` / `{name}-view`.
-fn aria_chain(name: &str, vrs: &Path, gaze_csv: Option<&Path>, orientation: &str) -> Result<String> {
-    let csv = gaze_csv.map_or(String::new(), |p| format!("\n      GAZE_CSV: {}", yaml_path(p)));
+fn aria_chain(
+    name: &str,
+    vrs: &Path,
+    gaze_csv: Option<&Path>,
+    orientation: &str,
+) -> Result<String> {
+    let csv = gaze_csv.map_or(String::new(), |p| {
+        format!("\n      GAZE_CSV: {}", yaml_path(p))
+    });
     Ok(format!(
         "  - id: {name}-capture
     path: {capture}
@@ -99,7 +92,9 @@ fn recorder(inputs: &[(&str, &str)], output: &Path) -> Result<String> {
     let inputs: String = inputs
         .iter()
         .map(|(id, source)| {
-            format!("      {id}: {{ source: {source}, queue_size: 1000, queue_policy: backpressure }}\n")
+            format!(
+                "      {id}: {{ source: {source}, queue_size: 1000, queue_policy: backpressure }}\n"
+            )
         })
         .collect();
     Ok(format!(
@@ -123,7 +118,7 @@ struct GoldenRow {
 
 #[test]
 fn vrs_replay_sends_the_recordings_frames_and_golden_gaze_pixels() -> Result<()> {
-    let fx = fixtures()?;
+    let fx = aria_fixtures()?;
     let dir = tempfile::tempdir()?;
     let output = dir.path().join("aria.mcap");
     let yaml = format!(
@@ -134,7 +129,12 @@ fn vrs_replay_sends_the_recordings_frames_and_golden_gaze_pixels() -> Result<()>
             Some(&fx.join("gen1_everyday_activities_general_eye_gaze.csv")),
             "sensor",
         )?,
-        aria_chain("gen2", &fx.join("gen2_unit_test_with_gaze.vrs"), None, "upright")?,
+        aria_chain(
+            "gen2",
+            &fx.join("gen2_unit_test_with_gaze.vrs"),
+            None,
+            "upright"
+        )?,
         recorder(
             &[
                 ("gen1_ego", "gen1-view/ego_image"),
@@ -153,43 +153,84 @@ fn vrs_replay_sends_the_recordings_frames_and_golden_gaze_pixels() -> Result<()>
     // Gen1: the sensor-orientation frames, and MPS gaze exactly where projectaria_tools puts it.
     let frames: Vec<Image> = decode_all("gen1_ego", &map)?;
     let gaze: Vec<Gaze> = decode_all("gen1_gaze", &map)?;
-    ensure!(frames.len() == 8, "8 RGB frames in the VRS, {} sent\n{}", frames.len(), run.stderr);
+    ensure!(
+        frames.len() == 8,
+        "8 RGB frames in the VRS, {} sent\n{}",
+        frames.len(),
+        run.stderr
+    );
     for f in &frames {
-        ensure!((f.width, f.height, f.encoding) == (1408, 1408, ImageEncoding::Jpeg), "{f:?}");
+        ensure!(
+            (f.width, f.height, f.encoding) == (1408, 1408, ImageEncoding::Jpeg),
+            "{f:?}"
+        );
         ensure!(f.frame_id == "aria/camera-rgb");
     }
-    ensure!(frames.first().map(|f| f.stamp_ns) == Some(86_385_246_037), "device-clock stamps");
-    let golden: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(fx.join("gen1_gaze_to_rgb_pixel_golden.json"))?)?;
+    ensure!(
+        frames.first().map(|f| f.stamp_ns) == Some(86_385_246_037),
+        "device-clock stamps"
+    );
+    let golden: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(
+        fx.join("gen1_gaze_to_rgb_pixel_golden.json"),
+    )?)?;
     let rows: Vec<GoldenRow> = serde_json::from_value(golden["rows"].clone())?;
-    ensure!(gaze.len() == 4, "4 MPS rows, {} gaze samples sent", gaze.len());
+    ensure!(
+        gaze.len() == 4,
+        "4 MPS rows, {} gaze samples sent",
+        gaze.len()
+    );
     for g in &gaze {
         let row = rows
             .iter()
             .find(|r| r.t_us * 1000 == g.stamp_ns && r.depth_m == 1.0)
             .with_context(|| format!("no golden row at {} ns", g.stamp_ns))?;
-        let err = (f64::from(g.point.u) - row.rgb_pixel[0]).hypot(f64::from(g.point.v) - row.rgb_pixel[1]);
-        ensure!(err <= TOLERANCE_PX, "{g:?} vs projectaria_tools {:?}: {err:.4} px", row.rgb_pixel);
+        let err = (f64::from(g.point.u) - row.rgb_pixel[0])
+            .hypot(f64::from(g.point.v) - row.rgb_pixel[1]);
+        ensure!(
+            err <= TOLERANCE_PX,
+            "{g:?} vs projectaria_tools {:?}: {err:.4} px",
+            row.rgb_pixel
+        );
         ensure!(g.frame_id.as_deref() == Some("aria/camera-rgb"), "{g:?}");
         // The frame nearest in device time.
-        let nearest = frames.iter().min_by_key(|f| f.stamp_ns.abs_diff(g.stamp_ns)).expect("frames");
-        ensure!(g.ego_seq == Some(nearest.seq), "{g:?}: nearest frame is seq {}", nearest.seq);
+        let nearest = frames
+            .iter()
+            .min_by_key(|f| f.stamp_ns.abs_diff(g.stamp_ns))
+            .expect("frames");
+        ensure!(
+            g.ego_seq == Some(nearest.seq),
+            "{g:?}: nearest frame is seq {}",
+            nearest.seq
+        );
     }
 
     // Gen2: on-device gaze, frames turned upright (2016×1512 sensor → 1512×2016).
     let frames2: Vec<Image> = decode_all("gen2_ego", &map)?;
     let gaze2: Vec<Gaze> = decode_all("gen2_gaze", &map)?;
-    ensure!(frames2.len() == 3, "3 Gen2 RGB frames, {} sent", frames2.len());
-    ensure!(frames2.iter().all(|f| (f.width, f.height) == (1512, 2016)), "upright Gen2 frames");
+    ensure!(
+        frames2.len() == 3,
+        "3 Gen2 RGB frames, {} sent",
+        frames2.len()
+    );
+    ensure!(
+        frames2.iter().all(|f| (f.width, f.height) == (1512, 2016)),
+        "upright Gen2 frames"
+    );
     ensure!(gaze2.len() >= 5, "Gen2 gaze samples: {}", gaze2.len());
     let seqs: Vec<u64> = frames2.iter().map(|f| f.seq).collect();
     for g in &gaze2 {
-        ensure!((0.0..1512.0).contains(&g.point.u) && (0.0..2016.0).contains(&g.point.v), "{g:?}");
+        ensure!(
+            (0.0..1512.0).contains(&g.point.u) && (0.0..2016.0).contains(&g.point.v),
+            "{g:?}"
+        );
         if let Some(seq) = g.ego_seq {
             ensure!(seqs.contains(&seq), "{g:?} names a frame that was not sent");
         }
     }
-    ensure!(gaze2.iter().any(|g| g.ego_seq.is_some()), "some Gen2 gaze falls near a frame");
+    ensure!(
+        gaze2.iter().any(|g| g.ego_seq.is_some()),
+        "some Gen2 gaze falls near a frame"
+    );
     Ok(())
 }
 
@@ -197,7 +238,7 @@ fn vrs_replay_sends_the_recordings_frames_and_golden_gaze_pixels() -> Result<()>
 /// it finds is the user's, and the trigger is grounded.
 #[test]
 fn grounding_grounds_a_trigger_on_real_aria_gaze() -> Result<()> {
-    let fx = fixtures()?;
+    let fx = aria_fixtures()?;
     let vrs = fx.join("gen1_digital_twin.vrs");
     let csv = fx.join("gen1_digital_twin_general_eye_gaze.csv");
 
@@ -207,13 +248,22 @@ fn grounding_grounds_a_trigger_on_real_aria_gaze() -> Result<()> {
     let yaml = format!(
         "nodes:\n{}{}",
         aria_chain("aria", &vrs, Some(&csv), "upright")?,
-        recorder(&[("ego_image", "aria-view/ego_image"), ("gaze", "aria-view/gaze")], &ego_rec)?
+        recorder(
+            &[
+                ("ego_image", "aria-view/ego_image"),
+                ("gaze", "aria-view/gaze")
+            ],
+            &ego_rec
+        )?
     );
     dora_run(dir.path(), &yaml, Duration::from_secs(60))?;
     let (messages, _) = RecordingReader::open(&ego_rec)?.read_all()?;
     let map = by_topic(&messages);
     let gaze: Vec<Gaze> = decode_all("gaze", &map)?;
-    let frame = map.get("ego_image").and_then(|v| v.last()).context("no ego frame")?;
+    let frame = map
+        .get("ego_image")
+        .and_then(|v| v.last())
+        .context("no ego frame")?;
     let last_gaze = gaze.last().context("no gaze")?;
 
     // Phase 2: the robot view (that frame) and a trigger, from a replayed recording.
@@ -222,10 +272,16 @@ fn grounding_grounds_a_trigger_on_real_aria_gaze() -> Result<()> {
     let mut writer = RecordingWriter::create(&feed)?;
     let mut robot_params = frame.parameters.clone();
     robot_params.insert("frame_id".into(), Parameter::String("robot/head".into()));
-    robot_params.insert("stamp_ns".into(), Parameter::Integer((trigger_stamp - 50_000_000) as i64));
+    robot_params.insert(
+        "stamp_ns".into(),
+        Parameter::Integer((trigger_stamp - 50_000_000) as i64),
+    );
     let trigger_params: MetadataParameters = [
         ("slot".to_owned(), Parameter::Integer(0)),
-        ("stamp_ns".to_owned(), Parameter::Integer(trigger_stamp as i64)),
+        (
+            "stamp_ns".to_owned(),
+            Parameter::Integer(trigger_stamp as i64),
+        ),
     ]
     .into_iter()
     .collect();
@@ -274,7 +330,10 @@ fn grounding_grounds_a_trigger_on_real_aria_gaze() -> Result<()> {
         grounding = yaml_path(&binary("grounding")?),
         feed = yaml_path(&feed),
         config = yaml_path(&repo_root().join("configs/perception.yml")),
-        recorder = recorder(&[("targets", "grounding/targets"), ("gaze", "aria-view/gaze")], &out)?,
+        recorder = recorder(
+            &[("targets", "grounding/targets"), ("gaze", "aria-view/gaze")],
+            &out
+        )?,
     );
     let run = dora_run(dir.path(), &yaml, Duration::from_secs(90))?;
     let (messages, _) = RecordingReader::open(&out)?.read_all()?;
@@ -310,42 +369,22 @@ fn grounding_grounds_a_trigger_on_real_aria_gaze() -> Result<()> {
     eprintln!(
         "grounded mask of {} px {} the fixation",
         target.mask.area(),
-        if target.mask.contains(fixation.0.round() as u32, fixation.1.round() as u32) {
+        if target
+            .mask
+            .contains(fixation.0.round() as u32, fixation.1.round() as u32)
+        {
             "contains"
         } else {
             "misses"
         }
     );
     ensure!(
-        matches!(target.status, TargetStatus::Grounded | TargetStatus::Ambiguous),
+        matches!(
+            target.status,
+            TargetStatus::Grounded | TargetStatus::Ambiguous
+        ),
         "{:?}",
         target.status
     );
-    Ok(())
-}
-
-/// The Python side's unit tests (aria_data on the fixtures), run as CI runs everything.
-#[test]
-fn aria_capture_python_unit_tests_pass() -> Result<()> {
-    let fx = fixtures()?;
-    let root = repo_root();
-    let deps = std::env::var_os("GAZE2ACT_DEPS")
-        .map(PathBuf::from)
-        .or_else(|| std::env::var_os("HOME").map(|h| PathBuf::from(h).join(".cache/gaze2act/deps")))
-        .context("no GAZE2ACT_DEPS or HOME")?;
-    let node = root.join("nodes/aria-capture");
-    let python_path = [deps.join("python-devices"), root.join("nodes/pylib"), node.clone()]
-        .map(|p| p.display().to_string())
-        .join(":");
-    let out = Command::new("python3")
-        .args(["-m", "unittest", "discover", "-s", "tests", "-v"])
-        .current_dir(&node)
-        .env("PYTHONPATH", python_path)
-        .env("GAZE2ACT_ARIA_FIXTURES", &fx)
-        .output()
-        .context("running python3")?;
-    let stderr = String::from_utf8_lossy(&out.stderr);
-    ensure!(out.status.success(), "aria-capture unit tests failed:\n{stderr}");
-    ensure!(!stderr.contains("skipped="), "unit tests were skipped:\n{stderr}");
     Ok(())
 }

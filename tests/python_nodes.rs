@@ -3,14 +3,15 @@
 //! fail, and each node runs in a real `dora run`.
 //!
 //! Sections: shared helpers; `gaze2act_nodes` (nodes/pylib); RealSense
-//! (nodes/realsense-capture). Each node keeps its tests in its own section.
+//! (nodes/realsense-capture); Aria (nodes/aria-capture; its dataflows are in aria_dataflow.rs).
+//! Each node keeps its tests in its own section.
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::time::Duration;
 
 use anyhow::{Context, Result, bail, ensure};
-use gaze2act_dataflow_tests::{dora_run, repo_root, yaml_path};
+use gaze2act_dataflow_tests::{aria_fixtures, dora_run, repo_root, yaml_path};
 use gaze2act_messages::{DepthImage, Image, ImageEncoding, Message};
 use gaze2act_recording::RecordingReader;
 
@@ -54,9 +55,14 @@ fn launcher_pythonpath(node: &str) -> Result<String> {
         .join(":"))
 }
 
-/// Runs `python3 -m unittest discover` in `dir`; fails if any test fails or none ran.
-fn python_unittests(dir: &Path, pythonpath: &str) -> Result<()> {
-    let output = Command::new("python3")
+/// Runs `python3 -m unittest discover` in `dir` (with `env` added); fails if any test fails,
+/// is skipped, or none ran.
+fn python_unittests(dir: &Path, pythonpath: &str, env: &[(&str, &Path)]) -> Result<()> {
+    let mut command = Command::new("python3");
+    for (key, value) in env {
+        command.env(key, value);
+    }
+    let output = command
         .args(["-m", "unittest", "discover", "-v", "-s"])
         .arg(dir)
         .env("PYTHONPATH", pythonpath)
@@ -84,6 +90,11 @@ fn python_unittests(dir: &Path, pythonpath: &str) -> Result<()> {
         })
         .unwrap_or(0);
     ensure!(ran > 0, "no Python tests found in {}", dir.display());
+    ensure!(
+        !log.contains("skipped="),
+        "Python tests in {} were skipped:\n{log}",
+        dir.display()
+    );
     Ok(())
 }
 
@@ -129,7 +140,7 @@ fn pylib_unit_tests() -> Result<()> {
         python_devices()?.display(),
         repo_root().join("nodes/pylib").display()
     );
-    python_unittests(&repo_root().join("nodes/pylib/tests"), &pythonpath)
+    python_unittests(&repo_root().join("nodes/pylib/tests"), &pythonpath, &[])
 }
 
 // ---- RealSense (nodes/realsense-capture) -------------------------------------------------
@@ -142,6 +153,7 @@ fn realsense_unit_tests() -> Result<()> {
     python_unittests(
         &repo_root().join("nodes/realsense-capture/tests"),
         &launcher_pythonpath(REALSENSE)?,
+        &[],
     )
 }
 
@@ -278,4 +290,50 @@ fn make_executable(path: &Path) -> Result<()> {
     use std::os::unix::fs::PermissionsExt;
     std::fs::set_permissions(path, std::fs::Permissions::from_mode(0o755))?;
     Ok(())
+}
+
+// ---- Aria (nodes/aria-capture) -------------------------------------------------------------
+
+const ARIA: &str = "aria-capture";
+
+/// aria_data on the real recordings: calibration = the golden's, frames and MPS gaze in
+/// device-time order, Gen2's combined gaze origin.
+#[test]
+fn aria_unit_tests() -> Result<()> {
+    let fixtures = aria_fixtures()?;
+    let dir = repo_root().join("nodes").join(ARIA).join("tests");
+    python_unittests(
+        &dir,
+        &launcher_pythonpath(ARIA)?,
+        &[("GAZE2ACT_ARIA_FIXTURES", fixtures.as_path())],
+    )
+}
+
+/// Live streaming with no glasses attached: one clear error naming what to check, exit 1, no
+/// traceback (this machine has no Aria glasses).
+#[test]
+fn aria_live_without_glasses_exits_with_a_clear_message() -> Result<()> {
+    let dir = tempfile::tempdir()?;
+    let yaml = format!(
+        "nodes:
+  - id: {ARIA}
+    path: {path}
+    outputs: [image, raw_gaze, calibration]
+    env:
+      SOURCE: live
+      DEVICE: gen2
+",
+        path = yaml_path(&python_node(ARIA)?),
+    );
+    let err = match dora_run(dir.path(), &yaml, Duration::from_secs(60)) {
+        Ok(run) => bail!("dora run succeeded without glasses:\n{}", run.stdout),
+        Err(e) => format!("{e:#}"),
+    };
+    let log = node_log(dir.path(), ARIA)?;
+    ensure!(log.contains("no Aria Gen2 glasses"), "{log}");
+    ensure!(
+        log.contains("SOURCE=vrs"),
+        "the message says how to replay instead:\n{log}"
+    );
+    assert_no_traceback(&format!("{log}\n{err}"))
 }

@@ -80,3 +80,26 @@ pub fn dora_run(dir: &Path, yaml: &str, stop_after: Duration) -> Result<RunOutpu
 pub fn yaml_path(path: &Path) -> String {
     serde_json::to_string(&path.display().to_string()).expect("a path serialises")
 }
+
+/// The Project Aria test recordings: `GAZE2ACT_ARIA_FIXTURES`, `../shared/fixtures/aria` beside
+/// the checkout, or the copy scripts/setup.sh keeps in the deps folder (for clones elsewhere).
+pub fn aria_fixtures() -> Result<PathBuf> {
+    let deps = std::env::var_os("GAZE2ACT_DEPS")
+        .map(PathBuf::from)
+        .or_else(|| {
+            std::env::var_os("HOME").map(|h| PathBuf::from(h).join(".cache/gaze2act/deps"))
+        });
+    let candidates: Vec<PathBuf> = std::env::var_os("GAZE2ACT_ARIA_FIXTURES")
+        .map(PathBuf::from)
+        .into_iter()
+        .chain([repo_root().join("../shared/fixtures/aria")])
+        .chain(deps.map(|d| d.join("shared/fixtures/aria")))
+        .collect();
+    candidates
+        .iter()
+        .find(|d| d.join("gen1_gaze_to_rgb_pixel_golden.json").is_file())
+        .cloned()
+        .with_context(|| {
+            format!("the Aria fixtures are in none of {candidates:?}: run ./scripts/setup.sh")
+        })
+}

@@ -73,9 +73,9 @@ impl RgbCamera {
     pub fn is_visible(&self, px: SensorPixel) -> bool {
         let in_sensor = (-0.5..=f64::from(self.width) - 0.5).contains(&px.u)
             && (-0.5..=f64::from(self.height) - 0.5).contains(&px.v);
-        let in_circle = self.valid_radius.is_none_or(|r| {
-            (px.u - self.model.cx).hypot(px.v - self.model.cy) <= r
-        });
+        let in_circle = self
+            .valid_radius
+            .is_none_or(|r| (px.u - self.model.cx).hypot(px.v - self.model.cy) <= r);
         in_sensor && in_circle
     }
 }
@@ -180,7 +180,10 @@ fn rigid(name: &str, rows: &[[f64; 4]; 4]) -> Result<Isometry3<f64>, AriaError> 
     }
     let rotation = UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(r));
     let t = m.fixed_view::<3, 1>(0, 3);
-    Ok(Isometry3::from_parts(Translation3::new(t[0], t[1], t[2]), rotation))
+    Ok(Isometry3::from_parts(
+        Translation3::new(t[0], t[1], t[2]),
+        rotation,
+    ))
 }
 
 fn to_rows(iso: &Isometry3<f64>) -> [[f64; 4]; 4] {
@@ -193,7 +196,10 @@ impl Message for AriaCalibration {
     fn encode(&self) -> Result<Encoded, EncodeError> {
         let array: ArrayRef = Arc::new(StringArray::from(vec![self.to_json()]));
         let mut parameters = MetadataParameters::new();
-        parameters.insert("kind".into(), Parameter::String("aria_rgb_calibration".into()));
+        parameters.insert(
+            "kind".into(),
+            Parameter::String("aria_rgb_calibration".into()),
+        );
         Ok(Encoded { array, parameters })
     }
 

@@ -192,7 +192,11 @@ mod tests {
     fn point_at_depth_matches_projectaria_tools() {
         // projectaria_tools' get_eyegaze_point_at_depth for the golden file's first row.
         let p = sample().point_in_cpf(0.5);
-        let want = [-0.17762299129592313, -0.05686217313024061, 0.4639146109253242];
+        let want = [
+            -0.17762299129592313,
+            -0.05686217313024061,
+            0.4639146109253242,
+        ];
         for (got, want) in p.coords.iter().zip(want) {
             // projectaria_tools rounds through f32 on the way: agreement to ~1e-9 m.
             assert!((got - want).abs() < 1e-8, "{p:?}");

@@ -81,7 +81,7 @@ impl Fisheye624 {
     /// Projects a point in the camera frame (metres, +z forward). `None` for points on or
     /// behind the image plane, which the model would fold onto the image.
     pub fn project(&self, point: &Point3<f64>) -> Option<SensorPixel> {
-        if !(point.z > 0.0) || !point.coords.iter().all(|c| c.is_finite()) {
+        if !point.coords.iter().all(|c| c.is_finite()) || point.z <= 0.0 {
             return None;
         }
         let ab = Vector2::new(point.x / point.z, point.y / point.z);
@@ -111,8 +111,10 @@ mod tests {
     use super::*;
 
     fn pinhole_like(f: f64) -> Fisheye624 {
-        Fisheye624::from_params(&[f, 100.0, 80.0, 0., 0., 0., 0., 0., 0., 0., 0., 0., 0., 0., 0.])
-            .expect("valid")
+        Fisheye624::from_params(&[
+            f, 100.0, 80.0, 0., 0., 0., 0., 0., 0., 0., 0., 0., 0., 0., 0.,
+        ])
+        .expect("valid")
     }
 
     #[test]
@@ -127,7 +129,9 @@ mod tests {
         // An equidistant fisheye: r_px = f θ.
         let cam = pinhole_like(300.0);
         let theta = 0.6_f64;
-        let px = cam.project(&Point3::new(theta.tan(), 0.0, 1.0)).expect("in front");
+        let px = cam
+            .project(&Point3::new(theta.tan(), 0.0, 1.0))
+            .expect("in front");
         assert!((px.u - 100.0 - 300.0 * theta).abs() < 1e-9, "{px:?}");
         assert!((px.v - 80.0).abs() < 1e-12);
     }

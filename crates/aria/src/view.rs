@@ -23,7 +23,9 @@ impl Orientation {
         match s.trim().to_ascii_lowercase().as_str() {
             "sensor" | "raw" => Ok(Self::Sensor),
             "upright" => Ok(Self::Upright),
-            other => Err(format!("orientation {other:?} must be `upright` or `sensor`")),
+            other => Err(format!(
+                "orientation {other:?} must be `upright` or `sensor`"
+            )),
         }
     }
 }

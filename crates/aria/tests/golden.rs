@@ -31,7 +31,9 @@ fn fixtures() -> PathBuf {
     let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..");
     let deps = std::env::var_os("GAZE2ACT_DEPS")
         .map(PathBuf::from)
-        .or_else(|| std::env::var_os("HOME").map(|h| PathBuf::from(h).join(".cache/gaze2act/deps")));
+        .or_else(|| {
+            std::env::var_os("HOME").map(|h| PathBuf::from(h).join(".cache/gaze2act/deps"))
+        });
     let candidates = std::env::var_os("GAZE2ACT_ARIA_FIXTURES")
         .map(PathBuf::from)
         .into_iter()
@@ -78,9 +80,15 @@ fn gen1_gaze_projects_within_five_hundredths_of_a_pixel() {
         let cpf = g.point_in_cpf(1.0);
         for (got, want) in cpf.coords.iter().zip(row.cpf_point) {
             // projectaria_tools goes through f32 on the way: agreement to ~1e-8 m.
-            assert!((got - want).abs() < 1e-7, "cpf point {cpf:?} vs {:?}", row.cpf_point);
+            assert!(
+                (got - want).abs() < 1e-7,
+                "cpf point {cpf:?} vs {:?}",
+                row.cpf_point
+            );
         }
-        let px = projector.pixel(&g).expect("the golden pixels are in the image");
+        let px = projector
+            .pixel(&g)
+            .expect("the golden pixels are in the image");
         let err = (f64::from(px.u) - row.rgb_pixel[0]).hypot(f64::from(px.v) - row.rgb_pixel[1]);
         worst = worst.max(err);
         assert!(
@@ -136,7 +144,10 @@ fn calibration_round_trips_through_json() {
     let back = AriaCalibration::from_json(&calibration.to_json()).expect("reads back");
     assert_eq!(back.rgb.model, calibration.rgb.model);
     assert_eq!((back.rgb.width, back.rgb.height), (1408, 1408));
-    assert!((back.t_device_cpf.to_homogeneous() - calibration.t_device_cpf.to_homogeneous()).amax() < 1e-12);
+    assert!(
+        (back.t_device_cpf.to_homogeneous() - calibration.t_device_cpf.to_homogeneous()).amax()
+            < 1e-12
+    );
     assert!(
         (back.rgb.t_device_rgb.to_homogeneous() - calibration.rgb.t_device_rgb.to_homogeneous())
             .amax()
@@ -151,10 +162,18 @@ fn broken_calibrations_are_named() {
     let broken = |key: &str, value: serde_json::Value| {
         let mut doc = good.clone();
         doc[key] = value;
-        AriaCalibration::from_json(&doc.to_string()).expect_err(key).to_string()
+        AriaCalibration::from_json(&doc.to_string())
+            .expect_err(key)
+            .to_string()
     };
     assert!(broken("rgb_model", "CameraModelType.KANNALA_BRANDT_K3".into()).contains("rgb_model"));
-    assert!(broken("rgb_params_f_cx_cy_k0-5_p0p1_s0-3", serde_json::json!([1.0, 2.0])).contains("15"));
+    assert!(
+        broken(
+            "rgb_params_f_cx_cy_k0-5_p0p1_s0-3",
+            serde_json::json!([1.0, 2.0])
+        )
+        .contains("15")
+    );
     let mut skewed = good["T_device_cpf"].clone();
     skewed[0][0] = serde_json::json!(2.0);
     assert!(broken("T_device_cpf", skewed).contains("T_device_cpf"));

@@ -93,7 +93,10 @@ fn project(args: ProjectArgs) -> Result<()> {
         writeln!(out, "{}", answer(&projector, &gaze, None))?;
         return Ok(());
     }
-    let path = args.batch.as_ref().expect("clap requires --gaze or --batch");
+    let path = args
+        .batch
+        .as_ref()
+        .expect("clap requires --gaze or --batch");
     let reader: Box<dyn BufRead> = if path.as_os_str() == "-" {
         Box::new(std::io::stdin().lock())
     } else {
@@ -141,7 +144,7 @@ fn sample(yaw: f64, pitch: f64, depth: Option<f64>, origin: [f64; 3]) -> Result<
     }
     let depth_m = match depth {
         None => None,
-        Some(d) if d == 0.0 => None,
+        Some(0.0) => None,
         Some(d) if d.is_finite() && d > 0.0 => Some(d),
         Some(d) => bail!("depth {d} must be a positive number of metres (or empty/0 for unknown)"),
     };
@@ -170,7 +173,12 @@ fn parse_triple(text: &str) -> Result<EyeGaze> {
             } else {
                 Some(number("depth", depth)?)
             };
-            sample(number("yaw", yaw)?, number("pitch", pitch)?, depth, [0.0; 3])
+            sample(
+                number("yaw", yaw)?,
+                number("pitch", pitch)?,
+                depth,
+                [0.0; 3],
+            )
         }
         _ => bail!("expected YAW,PITCH,DEPTH (radians, radians, metres)"),
     }
@@ -190,14 +198,17 @@ mod tests {
     fn triples_and_lines_parse_with_named_errors() {
         let g = parse_triple("-0.3,0.1,0.5").expect("triple");
         assert_eq!((g.yaw_rad, g.pitch_rad, g.depth_m), (-0.3, 0.1, Some(0.5)));
-        assert_eq!(parse_triple("0.1, 0.2,").expect("empty depth").depth_m, None);
+        assert_eq!(
+            parse_triple("0.1, 0.2,").expect("empty depth").depth_m,
+            None
+        );
         assert_eq!(parse_triple("0.1,0.2,0").expect("zero depth").depth_m, None);
         assert!(format!("{:#}", parse_triple("0.1,x,1").expect_err("x")).contains("pitch"));
         assert!(parse_triple("0.1,0.2,-1").is_err());
         assert!(parse_triple("1").is_err());
         assert!(parse_triple("NaN,0,1").is_err());
-        let (g, id) = parse_line(r#"{"yaw":0.1,"pitch":-0.2,"origin_cpf":[0.01,0,0],"id":7}"#)
-            .expect("line");
+        let (g, id) =
+            parse_line(r#"{"yaw":0.1,"pitch":-0.2,"origin_cpf":[0.01,0,0],"id":7}"#).expect("line");
         assert_eq!((g.origin_cpf.x, id), (0.01, Some(json!(7))));
         assert!(parse_line(r#"{"yaw":0.1}"#).is_err());
         assert!(parse_line(r#"{"yaw":0.1,"pitch":0,"depht_m":1}"#).is_err());

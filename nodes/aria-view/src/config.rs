@@ -32,7 +32,9 @@ impl ViewConfig {
     pub fn from_lookup(get: &impl Fn(&str) -> Option<String>) -> anyhow::Result<Self> {
         let orientation = match get("ORIENTATION") {
             None => Orientation::Upright,
-            Some(v) => Orientation::parse(&v).map_err(|e| anyhow::anyhow!("env ORIENTATION: {e}"))?,
+            Some(v) => {
+                Orientation::parse(&v).map_err(|e| anyhow::anyhow!("env ORIENTATION: {e}"))?
+            }
         };
         let default_depth_m = match get("DEFAULT_DEPTH_M") {
             None => 1.0,
@@ -88,9 +90,16 @@ mod tests {
     use super::*;
 
     fn lookup(pairs: &[(&str, &str)]) -> impl Fn(&str) -> Option<String> {
-        let pairs: Vec<(String, String)> =
-            pairs.iter().map(|(k, v)| (k.to_string(), v.to_string())).collect();
-        move |name| pairs.iter().find(|(k, _)| k == name).map(|(_, v)| v.clone())
+        let pairs: Vec<(String, String)> = pairs
+            .iter()
+            .map(|(k, v)| (k.to_string(), v.to_string()))
+            .collect();
+        move |name| {
+            pairs
+                .iter()
+                .find(|(k, _)| k == name)
+                .map(|(_, v)| v.clone())
+        }
     }
 
     #[test]
@@ -98,9 +107,13 @@ mod tests {
         let c = ViewConfig::from_lookup(&lookup(&[])).expect("defaults");
         assert_eq!(c.orientation, Orientation::Upright);
         assert_eq!((c.default_depth_m, c.jpeg_quality), (1.0, None));
-        let c = ViewConfig::from_lookup(&lookup(&[("ENCODING", "JPEG"), ("ORIENTATION", "sensor")]))
-            .expect("jpeg");
-        assert_eq!((c.jpeg_quality, c.orientation), (Some(90), Orientation::Sensor));
+        let c =
+            ViewConfig::from_lookup(&lookup(&[("ENCODING", "JPEG"), ("ORIENTATION", "sensor")]))
+                .expect("jpeg");
+        assert_eq!(
+            (c.jpeg_quality, c.orientation),
+            (Some(90), Orientation::Sensor)
+        );
         for (k, v) in [
             ("DEFAULT_DEPTH_M", "-1"),
             ("MAX_SKEW_MS", "x"),

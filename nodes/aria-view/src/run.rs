@@ -215,7 +215,7 @@ pub fn run(mut node: DoraNode, mut events: EventStream, config: &ViewConfig) -> 
     let mut stage = ViewStage::new(config.clone())?;
     let ego_out = DataId::from(EGO_IMAGE.to_owned());
     let gaze_out = DataId::from(GAZE.to_owned());
-    let mut send = |node: &mut DoraNode, outs: Vec<Out>| -> anyhow::Result<()> {
+    let send = |node: &mut DoraNode, outs: Vec<Out>| -> anyhow::Result<()> {
         for out in outs {
             let (id, encoded): (&DataId, Result<Encoded, _>) = match &out {
                 Out::EgoImage(frame) => (&ego_out, frame.encode()),
