@@ -31,8 +31,17 @@ fn lines(out: &Output) -> Result<Vec<serde_json::Value>> {
 
 #[test]
 fn detect_prints_one_json_line_per_detection() -> Result<()> {
-    let out = detect(&["--audio", &clip("goforward.raw")?, "--keyword", "go forward"])?;
-    ensure!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let out = detect(&[
+        "--audio",
+        &clip("goforward.raw")?,
+        "--keyword",
+        "go forward",
+    ])?;
+    ensure!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let found = lines(&out)?;
     println!("{found:?}");
     ensure!(found.len() == 1, "{found:?}");
@@ -40,7 +49,11 @@ fn detect_prints_one_json_line_per_detection() -> Result<()> {
     let t_s = found[0]["t_s"].as_f64().context("t_s is a number")?;
     ensure!((1.0..2.0).contains(&t_s), "t_s {t_s}");
     // PocketSphinx says nothing on stderr (its log is off).
-    ensure!(out.stderr.is_empty(), "{}", String::from_utf8_lossy(&out.stderr));
+    ensure!(
+        out.stderr.is_empty(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
 
     // Two keywords, one with its own threshold, in time order.
     let out = detect(&[
@@ -51,7 +64,11 @@ fn detect_prints_one_json_line_per_detection() -> Result<()> {
         "--keyword",
         "go forward",
     ])?;
-    ensure!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    ensure!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let found: Vec<String> = lines(&out)?
         .iter()
         .map(|v| v["keyword"].as_str().unwrap_or_default().to_owned())
@@ -71,8 +88,16 @@ fn a_clip_without_the_phrase_prints_nothing() -> Result<()> {
             "--threshold",
             "1e-5",
         ])?;
-        ensure!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
-        ensure!(out.stdout.is_empty(), "{name}: {}", String::from_utf8_lossy(&out.stdout));
+        ensure!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        ensure!(
+            out.stdout.is_empty(),
+            "{name}: {}",
+            String::from_utf8_lossy(&out.stdout)
+        );
     }
     // The threshold matters: low enough, "four queen of clubs" passes for "go forward".
     let out = detect(&[
@@ -81,24 +106,44 @@ fn a_clip_without_the_phrase_prints_nothing() -> Result<()> {
         "--keyword",
         "go forward/1e-20",
     ])?;
-    ensure!(lines(&out)?.len() == 1, "{}", String::from_utf8_lossy(&out.stdout));
+    ensure!(
+        lines(&out)?.len() == 1,
+        "{}",
+        String::from_utf8_lossy(&out.stdout)
+    );
     Ok(())
 }
 
 #[test]
 fn unknown_words_and_bad_files_fail_with_their_name() -> Result<()> {
-    let out = detect(&["--audio", &clip("goforward.raw")?, "--keyword", "go gazetoactzz"])?;
+    let out = detect(&[
+        "--audio",
+        &clip("goforward.raw")?,
+        "--keyword",
+        "go gazetoactzz",
+    ])?;
     let stderr = String::from_utf8_lossy(&out.stderr);
     ensure!(!out.status.success(), "an unknown word must fail");
-    ensure!(stderr.contains("\"gazetoactzz\"") && stderr.contains("dictionary"), "{stderr}");
+    ensure!(
+        stderr.contains("\"gazetoactzz\"") && stderr.contains("dictionary"),
+        "{stderr}"
+    );
 
     let dir = tempfile::tempdir()?;
     let cut = dir.path().join("cut.raw");
     let bytes = std::fs::read(clip("goforward.raw")?)?;
     std::fs::write(&cut, &bytes[..1001])?;
-    let out = detect(&["--audio", &cut.display().to_string(), "--keyword", "go forward"])?;
+    let out = detect(&[
+        "--audio",
+        &cut.display().to_string(),
+        "--keyword",
+        "go forward",
+    ])?;
     let stderr = String::from_utf8_lossy(&out.stderr);
     ensure!(!out.status.success());
-    ensure!(stderr.contains("cut.raw") && stderr.contains("1001 bytes"), "{stderr}");
+    ensure!(
+        stderr.contains("cut.raw") && stderr.contains("1001 bytes"),
+        "{stderr}"
+    );
     Ok(())
 }

@@ -168,7 +168,11 @@ fn speech_in_a_file_becomes_a_trigger_at_the_recorder() -> Result<()> {
     )?;
     let out = dir.path().join("triggers.mcap");
     let started = Instant::now();
-    let run = dora_run(dir.path(), &dataflow(&config, &out)?, Duration::from_secs(60))?;
+    let run = dora_run(
+        dir.path(),
+        &dataflow(&config, &out)?,
+        Duration::from_secs(60),
+    )?;
     let elapsed = started.elapsed();
     let log = log_of(&run);
     let triggers = recorded_triggers(&out)?;
@@ -182,7 +186,10 @@ fn speech_in_a_file_becomes_a_trigger_at_the_recorder() -> Result<()> {
         elapsed > Duration::from_millis(2_700) && elapsed < Duration::from_secs(50),
         "{elapsed:?}"
     );
-    assert!(log.contains("audio_t_s"), "the trigger line names the audio time:\n{log}");
+    assert!(
+        log.contains("audio_t_s"),
+        "the trigger line names the audio time:\n{log}"
+    );
     Ok(())
 }
 
@@ -201,7 +208,11 @@ fn an_unreadable_audio_file_is_logged_and_the_node_keeps_running() -> Result<()>
     )?;
     let out = dir.path().join("triggers.mcap");
     // `dora run` fails if a node fails: success means the node ran until the stop.
-    let run = dora_run(dir.path(), &dataflow(&config, &out)?, Duration::from_secs(5))?;
+    let run = dora_run(
+        dir.path(),
+        &dataflow(&config, &out)?,
+        Duration::from_secs(5),
+    )?;
     let log = log_of(&run);
     assert!(
         log.contains("cut.raw") && log.contains("3 bytes"),

@@ -23,11 +23,11 @@ enum VoiceCommand {
     /// mono signed 16-bit little-endian samples. Raise a keyword's threshold (1e-5, 1, 1e10)
     /// until false alarms in recordings without it stop; lower it (1e-10, 1e-20, 1e-30) while
     /// it is missed where it is said. Put the value in configs/voice-trigger.yml.
-    ///
-    /// Examples:
-    ///   gaze2act voice detect --audio /usr/share/pocketsphinx/test/data/goforward.raw --keyword "go forward"
-    ///   gaze2act voice detect --audio me.wav --keyword handover --keyword place --threshold 1e-20
-    ///   gaze2act voice detect --audio me.wav --keyword handover/1e-20 --keyword place/1e-18
+    #[command(after_help = "Examples:
+  gaze2act voice detect --audio /usr/share/pocketsphinx/test/data/goforward.raw --keyword 'go forward'
+      {\"keyword\":\"go forward\",\"t_s\":1.22}
+  gaze2act voice detect --audio me.wav --keyword handover --keyword place --threshold 1e-20
+  gaze2act voice detect --audio me.wav --keyword handover/1e-20 --keyword place/1e-18")]
     Detect(DetectArgs),
     /// List the capture devices the microphone source can open (names for `device:`).
     Devices,
@@ -77,7 +77,9 @@ fn keyword(arg: &str, default_threshold: f64) -> Result<Keyword> {
     match arg.rsplit_once('/') {
         Some((phrase, threshold)) => {
             let threshold: f64 = threshold.trim().parse().with_context(|| {
-                format!("--keyword {arg:?}: {threshold:?} after '/' is not a threshold such as 1e-20")
+                format!(
+                    "--keyword {arg:?}: {threshold:?} after '/' is not a threshold such as 1e-20"
+                )
             })?;
             Ok(Keyword::new(phrase, threshold))
         }
@@ -120,7 +122,10 @@ mod tests {
     fn keyword_arguments_take_an_optional_threshold() -> Result<()> {
         assert_eq!(keyword("go forward", 1.0)?, Keyword::new("go forward", 1.0));
         assert_eq!(keyword("place/1e-18", 1.0)?, Keyword::new("place", 1e-18));
-        let err = format!("{:#}", keyword("place/often", 1.0).expect_err("bad threshold"));
+        let err = format!(
+            "{:#}",
+            keyword("place/often", 1.0).expect_err("bad threshold")
+        );
         assert!(err.contains("often"), "{err}");
         Ok(())
     }

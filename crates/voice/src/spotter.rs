@@ -101,7 +101,7 @@ pub struct Detection {
 pub struct KeywordSpotter {
     decoder: Decoder,
     /// The keyword list (`phrase /threshold/` lines) each utterance's search is built from.
-    kws_file: tempfile::NamedTempFile,
+    kws_list: String,
     /// Which of [`SEARCHES`] the current utterance uses.
     search: usize,
     /// Normalised phrases, in configuration order.
@@ -174,21 +174,15 @@ impl KeywordSpotter {
             }
         }
 
-        // PocketSphinx takes per-phrase thresholds only from a file; it reads it during the call.
-        let mut kws = tempfile::Builder::new()
-            .prefix("gaze2act-kws-")
-            .suffix(".txt")
-            .tempfile()
-            .map_err(|e| VoiceError::Decoder(format!("cannot write the keyword list: {e}")))?;
-        for (keyword, phrase) in config.keywords.iter().zip(&phrases) {
-            writeln!(kws, "{phrase} /{:e}/", keyword.threshold)
-                .map_err(|e| VoiceError::Decoder(format!("cannot write the keyword list: {e}")))?;
-        }
-        kws.flush()
-            .map_err(|e| VoiceError::Decoder(format!("cannot write the keyword list: {e}")))?;
+        let kws_list: String = config
+            .keywords
+            .iter()
+            .zip(&phrases)
+            .map(|(keyword, phrase)| format!("{phrase} /{:e}/\n", keyword.threshold))
+            .collect();
         let mut spotter = Self {
             decoder,
-            kws_file: kws,
+            kws_list,
             search: 0,
             phrases,
             debounce_s: config.debounce_s,
@@ -317,9 +311,22 @@ impl KeywordSpotter {
     /// the selected search frees it while the decoder still points at it.
     fn start_utterance(&mut self, at: u64) -> Result<(), VoiceError> {
         self.search = (self.search + 1) % SEARCHES.len();
+        // PocketSphinx takes per-phrase thresholds only from a file, which it reads during the
+        // call; a fresh temporary file each time leaves none behind however the process ends.
+        let kws = tempfile::Builder::new()
+            .prefix("gaze2act-kws-")
+            .suffix(".txt")
+            .tempfile()
+            .and_then(|mut f| {
+                f.write_all(self.kws_list.as_bytes())
+                    .and(f.flush())
+                    .map(|()| f)
+            })
+            .map_err(|e| VoiceError::Decoder(format!("cannot write the keyword list: {e}")))?;
         self.decoder
-            .set_kws_search(SEARCHES[self.search], self.kws_file.path())
+            .set_kws_search(SEARCHES[self.search], kws.path())
             .map_err(VoiceError::Decoder)?;
+        drop(kws);
         self.decoder.start_utt().map_err(VoiceError::Decoder)?;
         self.utterance_start = at;
         self.decoded = at;

@@ -73,7 +73,9 @@ fn main() -> anyhow::Result<()> {
     result
 }
 
-/// Handles what the source reported; `Ok(false)` once it has finished (or is gone).
+/// Handles what the source reported; `Ok(false)` once it has said it finished. A source thread
+/// that ended without saying so (a file source after its file, unreadable or played) leaves the
+/// node up until dora stops it, as a live source would.
 fn drain(
     rx: &mpsc::Receiver<SourceEvent>,
     node: &mut dora_node_api::DoraNode,
@@ -83,8 +85,7 @@ fn drain(
     loop {
         let event = match rx.try_recv() {
             Ok(event) => event,
-            Err(TryRecvError::Empty) => return Ok(true),
-            Err(TryRecvError::Disconnected) => return Ok(false),
+            Err(TryRecvError::Empty | TryRecvError::Disconnected) => return Ok(true),
         };
         match event {
             SourceEvent::Heard {
@@ -115,6 +116,7 @@ fn drain(
             }
             SourceEvent::Problem(text) => tracing::error!("{text}"),
             SourceEvent::Note(text) => tracing::info!("{text}"),
+            SourceEvent::Detail(text) => tracing::debug!("{text}"),
             SourceEvent::Finished => return Ok(false),
             SourceEvent::Fatal(text) => anyhow::bail!("{text}"),
         }

@@ -40,6 +40,8 @@ pub enum SourceEvent {
     Problem(String),
     /// A message worth an INFO line (device opened, file done).
     Note(String),
+    /// Detail for DEBUG (a retry that failed as the last one did).
+    Detail(String),
     /// The source has nothing more to give; the node may exit.
     Finished,
     /// The source cannot work at all (the node exits with this error).
@@ -157,7 +159,7 @@ fn microphone(config: &TriggerConfig, device: Option<&str>, out: &Out) {
                 // Said once at ERROR; the retries are quiet until it works.
                 let text = format!("{e} (retrying every {} s)", RETRY.as_secs());
                 let event = if reported_missing {
-                    SourceEvent::Note(text)
+                    SourceEvent::Detail(text)
                 } else {
                     SourceEvent::Problem(text)
                 };
@@ -280,6 +282,10 @@ fn file(config: &TriggerConfig, path: &Path, realtime: bool, exit_at_end: bool, 
 }
 
 fn keyboard_lines(keywords: &[KeywordEntry], path: &Path, out: &Out) {
+    out.send(SourceEvent::Note(format!(
+        "reading keywords or slot numbers from `{}`, one a line (a FIFO: once a writer opens it)",
+        path.display()
+    )));
     let mut reported_missing = false;
     while !out.stopping() {
         let lines = match keyboard::open(path) {
@@ -287,7 +293,7 @@ fn keyboard_lines(keywords: &[KeywordEntry], path: &Path, out: &Out) {
             Err(e) => {
                 let text = format!("{e} (retrying every {} s)", RETRY.as_secs());
                 let event = if reported_missing {
-                    SourceEvent::Note(text)
+                    SourceEvent::Detail(text)
                 } else {
                     SourceEvent::Problem(text)
                 };
@@ -298,11 +304,8 @@ fn keyboard_lines(keywords: &[KeywordEntry], path: &Path, out: &Out) {
                 continue;
             }
         };
-        if !reported_missing {
-            out.send(SourceEvent::Note(format!(
-                "reading keywords or slot numbers from `{}`",
-                path.display()
-            )));
+        if reported_missing {
+            out.send(SourceEvent::Note(format!("opened `{}`", path.display())));
         }
         reported_missing = false;
         let reopen = lines.reopen_at_end;
