@@ -91,37 +91,32 @@ with zipfile.ZipFile(found[-1]) as wheel:
 PY
 fi
 
-# --- Unitree's G1 model ----------------------------------------------------------------------
-# Unitree's MJCF and meshes (BSD-3, from unitree_mujoco) are not committed: the checkout finds
-# them beside it in ../shared/models/unitree_g1 (or GAZE2ACT_G1_MODELS). A copy goes to
-# $GAZE2ACT_DEPS/shared/models/unitree_g1, where the simulator also looks (crates/sim/src/robot.rs),
-# so clones elsewhere on this machine (CI's) find them too.
-G1_SRC="${GAZE2ACT_G1_MODELS:-$GAZE2ACT_ROOT/../shared/models/unitree_g1}"
-G1_DST="$GAZE2ACT_DEPS/shared/models/unitree_g1"
-if [ -f "$G1_SRC/g1_29dof.xml" ] && [ ! -f "$G1_DST/g1_29dof.xml" ]; then
-  log "copying Unitree's G1 model from $G1_SRC into $G1_DST"
-  mkdir -p "$(dirname "$G1_DST")"
-  rm -rf "$G1_DST.partial"
-  cp -r "$G1_SRC" "$G1_DST.partial"
-  mv "$G1_DST.partial" "$G1_DST"
-fi
-if [ ! -f "$G1_SRC/g1_29dof.xml" ] && [ ! -f "$G1_DST/g1_29dof.xml" ]; then
-  log "warning: Unitree's G1 model is not in $G1_SRC nor $G1_DST: g1-sim and the G1 tests need it (set GAZE2ACT_G1_MODELS to unitree_mujoco's unitree_robots/g1)"
-fi
-
-# --- Project Aria test recordings ------------------------------------------------------------
-# Real Aria VRS files, MPS eye gaze and projectaria_tools' projection goldens (DESIGN.md §5) sit
-# beside the checkout in ../shared/fixtures/aria (or GAZE2ACT_ARIA_FIXTURES); a copy in the deps
-# folder serves clones elsewhere on this machine, as for the G1 model.
-ARIA_SRC="${GAZE2ACT_ARIA_FIXTURES:-$GAZE2ACT_ROOT/../shared/fixtures/aria}"
-ARIA_DST="$GAZE2ACT_DEPS/shared/fixtures/aria"
-if [ -f "$ARIA_SRC/gen1_gaze_to_rgb_pixel_golden.json" ] && [ ! -f "$ARIA_DST/gen1_gaze_to_rgb_pixel_golden.json" ]; then
-  log "copying the Aria test recordings from $ARIA_SRC into $ARIA_DST"
-  mkdir -p "$(dirname "$ARIA_DST")"
-  rm -rf "$ARIA_DST.partial"
-  cp -r "$ARIA_SRC" "$ARIA_DST.partial"
-  mv "$ARIA_DST.partial" "$ARIA_DST"
-fi
+# --- Data beside the checkout: Unitree's G1 model, the Aria test recordings ----------------
+# Neither is committed: the checkout finds them beside it in ../shared. A copy goes under
+# $GAZE2ACT_DEPS/shared, where the simulator (crates/sim/src/robot.rs) and the tests also look, so
+# clones elsewhere on this machine (CI's) find them too.
+#   keep_shared_copy SRC DST MARKER "what" "hint when missing"
+keep_shared_copy() {
+  local src="$1" dst="$2" marker="$3" what="$4" hint="$5"
+  if [ -f "$src/$marker" ] && [ ! -f "$dst/$marker" ]; then
+    log "copying $what from $src into $dst"
+    mkdir -p "$(dirname "$dst")"
+    rm -rf "$dst.partial"
+    cp -r "$src" "$dst.partial"
+    mv "$dst.partial" "$dst"
+  fi
+  if [ ! -f "$src/$marker" ] && [ ! -f "$dst/$marker" ]; then
+    log "warning: $what is not in $src nor $dst: $hint"
+  fi
+}
+# Unitree's MJCF and meshes (BSD-3, from unitree_mujoco).
+keep_shared_copy "${GAZE2ACT_G1_MODELS:-$GAZE2ACT_ROOT/../shared/models/unitree_g1}" \
+  "$GAZE2ACT_DEPS/shared/models/unitree_g1" g1_29dof.xml "Unitree's G1 model" \
+  "g1-sim and the G1 tests need it (set GAZE2ACT_G1_MODELS to unitree_mujoco's unitree_robots/g1)"
+# Real Aria VRS files, MPS eye gaze and projectaria_tools' projection goldens (DESIGN.md §5).
+keep_shared_copy "${GAZE2ACT_ARIA_FIXTURES:-$GAZE2ACT_ROOT/../shared/fixtures/aria}" \
+  "$GAZE2ACT_DEPS/shared/fixtures/aria" gen1_gaze_to_rgb_pixel_golden.json \
+  "the Aria test recordings" "the Aria tests need them (set GAZE2ACT_ARIA_FIXTURES)"
 
 # --- Side folders of Python packages ---------------------------------------------------------
 # Each group goes to its own folder under $GAZE2ACT_DEPS, so adding one never reinstalls PyTorch,

@@ -18,7 +18,7 @@ use std::sync::Arc;
 use arrow::array::{Array, ArrayRef, StringArray};
 use arrow::datatypes::DataType;
 use gaze2act_messages::{
-    DecodeError, EncodeError, Encoded, Message, MetadataParameters, Parameter,
+    DecodeError, EncodeError, Encoded, Fields, Message, MetadataParameters, ParamsBuilder,
 };
 use nalgebra::{Isometry3, Matrix3, Matrix4, Point3, Rotation3, Translation3, UnitQuaternion};
 use serde::{Deserialize, Serialize};
@@ -191,39 +191,26 @@ fn to_rows(iso: &Isometry3<f64>) -> [[f64; 4]; 4] {
     std::array::from_fn(|r| std::array::from_fn(|c| m[(r, c)]))
 }
 
-/// The `calibration` topic: `Utf8 [json]` with `frame_id` (the camera, e.g. `aria/camera-rgb`).
+/// The `calibration` topic: `Utf8 [json]`, metadata `kind` = `aria_rgb_calibration`.
 impl Message for AriaCalibration {
     fn encode(&self) -> Result<Encoded, EncodeError> {
         let array: ArrayRef = Arc::new(StringArray::from(vec![self.to_json()]));
-        let mut parameters = MetadataParameters::new();
-        parameters.insert(
-            "kind".into(),
-            Parameter::String("aria_rgb_calibration".into()),
-        );
+        let parameters = ParamsBuilder::default()
+            .str("kind", "aria_rgb_calibration")
+            .build();
         Ok(Encoded { array, parameters })
     }
 
     fn decode(
         topic: &str,
         array: &dyn Array,
-        _parameters: &MetadataParameters,
+        parameters: &MetadataParameters,
     ) -> Result<Self, DecodeError> {
-        let invalid = |reason: String| DecodeError::Invalid {
-            topic: topic.into(),
-            field: "calibration".into(),
-            reason,
-        };
-        let texts = array
-            .as_any()
-            .downcast_ref::<StringArray>()
-            .filter(|_| array.data_type() == &DataType::Utf8)
-            .ok_or_else(|| invalid(format!("expected Utf8 [json], got {}", array.data_type())))?;
+        let f = Fields::new(topic, parameters);
+        let texts = f.payload::<StringArray>(array, &DataType::Utf8, "Utf8 [json]")?;
         if texts.len() != 1 || texts.null_count() > 0 {
-            return Err(invalid(format!(
-                "expected one JSON document, got {} values",
-                texts.len()
-            )));
+            return Err(f.wrong_length("calibration", 1, texts.len() - texts.null_count()));
         }
-        Self::from_json(texts.value(0)).map_err(|e| invalid(e.to_string()))
+        Self::from_json(texts.value(0)).map_err(|e| f.invalid("calibration", e.to_string()))
     }
 }

@@ -6,7 +6,7 @@ use std::sync::Arc;
 use arrow::array::{Array, ArrayRef, Float64Array};
 use arrow::datatypes::DataType;
 use gaze2act_messages::{
-    DecodeError, EncodeError, Encoded, Message, MetadataParameters, Parameter,
+    DecodeError, EncodeError, Encoded, Fields, Message, MetadataParameters, ParamsBuilder,
 };
 use nalgebra::{Point3, Vector3};
 
@@ -79,26 +79,20 @@ impl Message for EyeGaze {
             self.pitch_rad,
             self.depth_m.unwrap_or(0.0),
         ]));
-        let mut parameters = MetadataParameters::new();
-        let stamp = i64::try_from(self.stamp_ns).map_err(|_| EncodeError::Invalid {
-            kind: "raw gaze",
-            field: "stamp_ns".into(),
-            reason: format!("{} does not fit an i64", self.stamp_ns),
-        })?;
-        parameters.insert("stamp_ns".into(), Parameter::Integer(stamp));
+        let mut params = ParamsBuilder::default().u64("stamp_ns", self.stamp_ns);
         if self.origin_cpf != Vector3::zeros() {
-            parameters.insert(
-                "origin_cpf".into(),
-                Parameter::ListFloat(self.origin_cpf.iter().copied().collect()),
-            );
+            params = params.list_float("origin_cpf", self.origin_cpf.iter().copied().collect());
         }
         if let Some(c) = self.confidence {
-            parameters.insert("confidence".into(), Parameter::Float(f64::from(c)));
+            params = params.float("confidence", f64::from(c));
         }
         if let Some(s) = &self.source {
-            parameters.insert("source".into(), Parameter::String(s.clone()));
+            params = params.str("source", s);
         }
-        Ok(Encoded { array, parameters })
+        Ok(Encoded {
+            array,
+            parameters: params.build(),
+        })
     }
 
     fn decode(
@@ -106,68 +100,31 @@ impl Message for EyeGaze {
         array: &dyn Array,
         parameters: &MetadataParameters,
     ) -> Result<Self, DecodeError> {
-        let invalid = |field: &str, reason: String| DecodeError::Invalid {
-            topic: topic.into(),
-            field: field.into(),
-            reason,
-        };
-        let values = array
-            .as_any()
-            .downcast_ref::<Float64Array>()
-            .filter(|_| array.data_type() == &DataType::Float64)
-            .ok_or_else(|| DecodeError::WrongDataType {
-                topic: topic.into(),
-                expected: "Float64 [yaw_rad, pitch_rad, depth_m]",
-                found: array.data_type().to_string(),
-            })?;
+        let f = Fields::new(topic, parameters);
+        let what = "Float64 [yaw_rad, pitch_rad, depth_m]";
+        let values = f.payload::<Float64Array>(array, &DataType::Float64, what)?;
         if values.len() != 3 || values.null_count() > 0 {
-            return Err(DecodeError::WrongLength {
-                topic: topic.into(),
-                field: "[yaw_rad, pitch_rad, depth_m]".into(),
-                expected: 3,
-                found: values.len() - values.null_count(),
-            });
+            return Err(f.wrong_length(what, 3, values.len() - values.null_count()));
         }
-        let stamp_ns = match parameters.get("stamp_ns") {
-            Some(Parameter::Integer(v)) if *v >= 0 => *v as u64,
-            Some(other) => return Err(invalid("stamp_ns", format!("{other:?} is not a stamp"))),
-            None => {
-                return Err(DecodeError::MissingField {
-                    topic: topic.into(),
-                    field: "stamp_ns".into(),
-                    expected: "integer ns on the device clock",
-                });
-            }
-        };
-        let origin_cpf = match parameters.get("origin_cpf") {
+        let origin_cpf = match f.get("origin_cpf") {
             None => Vector3::zeros(),
-            Some(Parameter::ListFloat(v)) if v.len() == 3 => Vector3::new(v[0], v[1], v[2]),
-            Some(other) => {
-                return Err(invalid("origin_cpf", format!("{other:?} is not [x, y, z]")));
-            }
-        };
-        let confidence = match parameters.get("confidence") {
-            None => None,
-            Some(Parameter::Float(c)) => Some(*c as f32),
-            Some(other) => return Err(invalid("confidence", format!("{other:?} is not a number"))),
-        };
-        let source = match parameters.get("source") {
-            None => None,
-            Some(Parameter::String(s)) => Some(s.clone()),
-            Some(other) => return Err(invalid("source", format!("{other:?} is not a string"))),
+            Some(_) => match f.list_float("origin_cpf")?.as_slice() {
+                &[x, y, z] => Vector3::new(x, y, z),
+                other => return Err(f.wrong_length("origin_cpf", 3, other.len())),
+            },
         };
         let depth = values.value(2);
         let gaze = Self {
             yaw_rad: values.value(0),
             pitch_rad: values.value(1),
-            // 0 is MPS's "unknown"; NaN is refused below rather than guessed at.
+            // 0 is MPS's "unknown"; NaN is refused by `check` rather than guessed at.
             depth_m: (depth != 0.0).then_some(depth),
             origin_cpf,
-            stamp_ns,
-            confidence,
-            source,
+            stamp_ns: f.u64("stamp_ns")?,
+            confidence: f.opt_float("confidence")?.map(|c| c as f32),
+            source: f.opt_str("source")?.map(str::to_owned),
         };
-        gaze.check().map_err(|reason| invalid("sample", reason))?;
+        gaze.check().map_err(|reason| f.invalid("sample", reason))?;
         Ok(gaze)
     }
 }

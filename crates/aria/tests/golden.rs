@@ -28,7 +28,11 @@ struct Row {
 /// The Aria fixtures: `GAZE2ACT_ARIA_FIXTURES`, `../shared/fixtures/aria` beside the checkout, or
 /// the copy scripts/setup.sh keeps in the deps folder.
 fn fixtures() -> PathBuf {
-    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..");
+    // At run time, not `env!`: clones share one build cache, and a test binary built in another
+    // clone would look beside that clone.
+    let manifest = std::env::var_os("CARGO_MANIFEST_DIR")
+        .map_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")), PathBuf::from);
+    let root = manifest.join("../..");
     let deps = std::env::var_os("GAZE2ACT_DEPS")
         .map(PathBuf::from)
         .or_else(|| {

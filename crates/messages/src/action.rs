@@ -155,11 +155,7 @@ pub(crate) fn float_values(
     array: &dyn Array,
     what: &'static str,
 ) -> Result<Vec<f32>, DecodeError> {
-    let floats = array
-        .as_any()
-        .downcast_ref::<Float32Array>()
-        .filter(|_| array.data_type() == &DataType::Float32)
-        .ok_or_else(|| f.wrong_data_type(what, array.data_type()))?;
+    let floats = f.payload::<Float32Array>(array, &DataType::Float32, what)?;
     if floats.null_count() > 0 {
         return Err(f.invalid("values", format!("{} null values", floats.null_count())));
     }

@@ -101,11 +101,7 @@ impl Message for DepthImage {
         parameters: &MetadataParameters,
     ) -> Result<Self, DecodeError> {
         let f = Fields::new(topic, parameters);
-        let values = array
-            .as_any()
-            .downcast_ref::<UInt16Array>()
-            .filter(|_| array.data_type() == &DataType::UInt16)
-            .ok_or_else(|| f.wrong_data_type("UInt16 (depth units)", array.data_type()))?;
+        let values = f.payload::<UInt16Array>(array, &DataType::UInt16, "UInt16 (depth units)")?;
         if values.null_count() > 0 {
             return Err(f.invalid(
                 "data",

@@ -204,11 +204,7 @@ impl Message for Image {
         parameters: &MetadataParameters,
     ) -> Result<Self, DecodeError> {
         let f = Fields::new(topic, parameters);
-        let bytes = array
-            .as_any()
-            .downcast_ref::<UInt8Array>()
-            .filter(|_| array.data_type() == &DataType::UInt8)
-            .ok_or_else(|| f.wrong_data_type("UInt8 (image bytes)", array.data_type()))?;
+        let bytes = f.payload::<UInt8Array>(array, &DataType::UInt8, "UInt8 (image bytes)")?;
         if bytes.null_count() > 0 {
             return Err(f.invalid(
                 "data",

@@ -61,11 +61,7 @@ impl Message for Gaze {
         parameters: &MetadataParameters,
     ) -> Result<Self, DecodeError> {
         let f = Fields::new(topic, parameters);
-        let uv = array
-            .as_any()
-            .downcast_ref::<Float32Array>()
-            .filter(|_| array.data_type() == &DataType::Float32)
-            .ok_or_else(|| f.wrong_data_type("Float32 [u, v]", array.data_type()))?;
+        let uv = f.payload::<Float32Array>(array, &DataType::Float32, "Float32 [u, v]")?;
         if uv.len() != 2 || uv.null_count() > 0 {
             return Err(f.wrong_length("[u, v]", 2, uv.len() - uv.null_count()));
         }

@@ -49,6 +49,7 @@ pub use geometry::{PixelBox, PixelPoint};
 /// The `image` crate, re-exported so that users of [`Image::to_rgb8`] name the same version.
 pub use image as image_crate;
 pub use joints::{JointGroup, JointLayout};
+pub use params::{Fields, ParamsBuilder};
 pub use rle::RleMask;
 pub use robot_state::RobotState;
 pub use targets::{Target, TargetStatus, Targets};

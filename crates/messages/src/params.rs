@@ -3,7 +3,9 @@
 use crate::{DecodeError, MetadataParameters, Parameter};
 
 /// The topic being decoded plus its parameters; every accessor names both in its errors.
-pub(crate) struct Fields<'a> {
+/// Public so that contracts defined beside their stage (e.g. `gaze2act_aria::EyeGaze`) decode
+/// with the same checks and messages.
+pub struct Fields<'a> {
     pub topic: &'a str,
     params: &'a MetadataParameters,
 }
@@ -64,6 +66,21 @@ impl<'a> Fields<'a> {
         }
     }
 
+    /// The payload as the Arrow array type `A` of `data_type`; `expected` describes it in the
+    /// error (e.g. `"Float32 [u, v]"`). Length and nulls are the caller's to check.
+    pub fn payload<'b, A: arrow::array::Array + 'static>(
+        &self,
+        array: &'b dyn arrow::array::Array,
+        data_type: &arrow::datatypes::DataType,
+        expected: &'static str,
+    ) -> Result<&'b A, DecodeError> {
+        array
+            .as_any()
+            .downcast_ref::<A>()
+            .filter(|_| array.data_type() == data_type)
+            .ok_or_else(|| self.wrong_data_type(expected, array.data_type()))
+    }
+
     /// Checks that a float is finite; `field` names it in the error.
     pub fn finite(&self, field: &str, value: f64) -> Result<f64, DecodeError> {
         if value.is_finite() {
@@ -77,7 +94,7 @@ impl<'a> Fields<'a> {
         }
     }
 
-    fn get(&self, field: &str) -> Option<&'a Parameter> {
+    pub fn get(&self, field: &str) -> Option<&'a Parameter> {
         self.params.get(field)
     }
 
@@ -189,7 +206,7 @@ impl<'a> Fields<'a> {
 
 /// Builds parameter maps with the integer/float/string conventions of the contracts.
 #[derive(Default)]
-pub(crate) struct ParamsBuilder(MetadataParameters);
+pub struct ParamsBuilder(MetadataParameters);
 
 impl ParamsBuilder {
     pub fn int(mut self, key: &str, v: impl Into<i64>) -> Self {

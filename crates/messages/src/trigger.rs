@@ -48,11 +48,7 @@ impl Message for Trigger {
         parameters: &MetadataParameters,
     ) -> Result<Self, DecodeError> {
         let f = Fields::new(topic, parameters);
-        let keywords = array
-            .as_any()
-            .downcast_ref::<StringArray>()
-            .filter(|_| array.data_type() == &DataType::Utf8)
-            .ok_or_else(|| f.wrong_data_type("Utf8 [keyword]", array.data_type()))?;
+        let keywords = f.payload::<StringArray>(array, &DataType::Utf8, "Utf8 [keyword]")?;
         if keywords.len() != 1 || keywords.null_count() > 0 {
             return Err(f.wrong_length("keyword", 1, keywords.len() - keywords.null_count()));
         }

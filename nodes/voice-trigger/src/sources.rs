@@ -153,22 +153,9 @@ fn microphone(config: &TriggerConfig, device: Option<&str>, out: &Out) {
     };
     let mut reported_missing = false;
     while !out.stopping() {
-        let mic = match Microphone::open(device) {
-            Ok(mic) => mic,
-            Err(e) => {
-                // Said once at ERROR; the retries are quiet until it works.
-                let text = format!("{e} (retrying every {} s)", RETRY.as_secs());
-                let event = if reported_missing {
-                    SourceEvent::Detail(text)
-                } else {
-                    SourceEvent::Problem(text)
-                };
-                reported_missing = true;
-                if !out.send(event) || !out.sleep(RETRY) {
-                    return;
-                }
-                continue;
-            }
+        let Some(mic) = open_with_retry(out, &mut reported_missing, || Microphone::open(device))
+        else {
+            return;
         };
         reported_missing = false;
         out.send(SourceEvent::Note(format!(
@@ -288,21 +275,9 @@ fn keyboard_lines(keywords: &[KeywordEntry], path: &Path, out: &Out) {
     )));
     let mut reported_missing = false;
     while !out.stopping() {
-        let lines = match keyboard::open(path) {
-            Ok(lines) => lines,
-            Err(e) => {
-                let text = format!("{e} (retrying every {} s)", RETRY.as_secs());
-                let event = if reported_missing {
-                    SourceEvent::Detail(text)
-                } else {
-                    SourceEvent::Problem(text)
-                };
-                reported_missing = true;
-                if !out.send(event) || !out.sleep(RETRY) {
-                    return;
-                }
-                continue;
-            }
+        let Some(lines) = open_with_retry(out, &mut reported_missing, || keyboard::open(path))
+        else {
+            return;
         };
         if reported_missing {
             out.send(SourceEvent::Note(format!("opened `{}`", path.display())));
@@ -342,4 +317,32 @@ fn keyboard_lines(keywords: &[KeywordEntry], path: &Path, out: &Out) {
             return;
         }
     }
+}
+
+/// Opens a device or path, retrying every `RETRY` until it works or the node stops (`None`).
+/// The first failure is said once at ERROR (`reported` remembers it, across reopenings); the
+/// retries stay quiet until it works.
+fn open_with_retry<T, E: std::fmt::Display>(
+    out: &Out,
+    reported: &mut bool,
+    mut open: impl FnMut() -> Result<T, E>,
+) -> Option<T> {
+    while !out.stopping() {
+        match open() {
+            Ok(opened) => return Some(opened),
+            Err(e) => {
+                let text = format!("{e} (retrying every {} s)", RETRY.as_secs());
+                let event = if *reported {
+                    SourceEvent::Detail(text)
+                } else {
+                    SourceEvent::Problem(text)
+                };
+                *reported = true;
+                if !out.send(event) || !out.sleep(RETRY) {
+                    return None;
+                }
+            }
+        }
+    }
+    None
 }
