@@ -47,7 +47,15 @@ fn detect_prints_one_json_line_per_detection() -> Result<()> {
     ensure!(found.len() == 1, "{found:?}");
     ensure!(found[0]["keyword"] == "go forward", "{found:?}");
     let t_s = found[0]["t_s"].as_f64().context("t_s is a number")?;
-    ensure!((1.0..2.0).contains(&t_s), "t_s {t_s}");
+    ensure!(
+        (1.2..1.7).contains(&t_s),
+        "t_s {t_s}: the spotter fires about 1.4 s in"
+    );
+    let (start, end) = (found[0]["start_s"].as_f64(), found[0]["end_s"].as_f64());
+    ensure!(
+        matches!((start, end), (Some(a), Some(b)) if a < b && b <= t_s),
+        "the phrase's bounds {start:?}..{end:?} come before t_s {t_s}"
+    );
     // PocketSphinx says nothing on stderr (its log is off).
     ensure!(
         out.stderr.is_empty(),

@@ -16,8 +16,10 @@ pub struct VoiceArgs {
 
 #[derive(Subcommand)]
 enum VoiceCommand {
-    /// Spot keywords in a recording: one JSON line per detection, `{"keyword":…,"t_s":…}`, with
-    /// t_s the time (seconds from the start of the file) at which the phrase ended.
+    /// Spot keywords in a recording: one JSON line per detection,
+    /// `{"keyword":…,"t_s":…,"start_s":…,"end_s":…}`, in seconds from the start of the file:
+    /// t_s when the spotter fired (where the live node would send the trigger), start_s and
+    /// end_s the phrase itself.
     ///
     /// The audio is a 16 kHz WAV (several channels are averaged) or a headerless .raw of 16 kHz
     /// mono signed 16-bit little-endian samples. Raise a keyword's threshold (1e-5, 1, 1e10)
@@ -25,7 +27,7 @@ enum VoiceCommand {
     /// it is missed where it is said. Put the value in configs/voice-trigger.yml.
     #[command(after_help = "Examples:
   gaze2act voice detect --audio /usr/share/pocketsphinx/test/data/goforward.raw --keyword 'go forward'
-      {\"keyword\":\"go forward\",\"t_s\":1.22}
+      {\"keyword\":\"go forward\",\"t_s\":1.4,\"start_s\":0.45,\"end_s\":1.22}
   gaze2act voice detect --audio me.wav --keyword handover --keyword place --threshold 1e-20
   gaze2act voice detect --audio me.wav --keyword handover/1e-20 --keyword place/1e-18")]
     Detect(DetectArgs),
@@ -108,8 +110,16 @@ fn detect(a: DetectArgs) -> Result<()> {
     let mut spotter = KeywordSpotter::new(&config)?;
     for d in spotter.detect_all(&samples)? {
         // Frames are 10 ms: two decimals say all there is.
-        let t_s = (d.t_s * 100.0).round() / 100.0;
-        println!("{}", json!({ "keyword": d.keyword, "t_s": t_s }));
+        let s = |t: f64| (t * 100.0).round() / 100.0;
+        println!(
+            "{}",
+            json!({
+                "keyword": d.keyword,
+                "t_s": s(d.confirmed_s),
+                "start_s": s(d.start_s),
+                "end_s": s(d.t_s),
+            })
+        );
     }
     Ok(())
 }

@@ -93,6 +93,9 @@ pub struct Detection {
     pub t_s: f64,
     /// When the phrase began.
     pub start_s: f64,
+    /// When the spotter was sure: the audio decoded when the detection came out, a few frames
+    /// after `t_s` (`-kws_delay`). A live trigger fires then.
+    pub confirmed_s: f64,
 }
 
 /// PocketSphinx keyword spotting over a stream of 16 kHz mono samples.
@@ -338,6 +341,7 @@ impl KeywordSpotter {
     /// Turns new segments into detections (debounced) and marks them reported.
     fn take(&mut self, segments: Vec<Segment>, heard: &mut Vec<Detection>) {
         let offset = self.utterance_start as f64 / f64::from(SAMPLE_RATE);
+        let confirmed_s = self.decoded as f64 / f64::from(SAMPLE_RATE);
         let frame_s = 1.0 / f64::from(FRAME_RATE);
         for s in segments {
             if self.was_reported(&s) {
@@ -364,6 +368,7 @@ impl KeywordSpotter {
                 keyword,
                 t_s,
                 start_s,
+                confirmed_s: confirmed_s.max(t_s),
             });
         }
     }

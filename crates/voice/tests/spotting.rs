@@ -49,6 +49,11 @@ fn go_forward_is_heard_in_goforward_raw() {
     let d = &heard[0];
     assert!((1.0..2.0).contains(&d.t_s), "heard at {} s", d.t_s);
     assert!(d.start_s < d.t_s && d.start_s > 0.2, "{d:?}");
+    // The spotter is sure a few frames after the phrase ends: about 1.4 s into the file.
+    assert!(
+        d.confirmed_s >= d.t_s && (1.2..1.7).contains(&d.confirmed_s),
+        "{d:?}"
+    );
     // PocketSphinx's default threshold finds it too.
     let heard = detect(
         &[("Go  Forward", gaze2act_voice::DEFAULT_THRESHOLD)],
@@ -126,7 +131,18 @@ fn times_stay_on_one_timeline_and_chunking_does_not_matter() {
         size = size * 7 % 2000 + 31;
     }
     pieces.extend(s.finish().unwrap_or_else(|e| panic!("{e}")));
-    assert_eq!(pieces, whole);
+    let phrase = |d: &Detection| (d.keyword.clone(), d.start_s, d.t_s);
+    assert_eq!(
+        pieces.iter().map(phrase).collect::<Vec<_>>(),
+        whole.iter().map(phrase).collect::<Vec<_>>()
+    );
+    // When the spotter is sure depends on how the audio came, by less than one piece.
+    for (p, w) in pieces.iter().zip(&whole) {
+        assert!(
+            (p.confirmed_s - w.confirmed_s).abs() <= 2000.0 / 16_000.0,
+            "{p:?} {w:?}"
+        );
+    }
 
     // A later clip on the same spotter continues the clock.
     let mut s = spotter(&phrases, 1.0);
