@@ -42,7 +42,9 @@ impl EyeGaze {
         Point3::from(self.origin_cpf + ray * depth)
     }
 
-    fn check(&self) -> Result<(), String> {
+    /// Whether the sample is one a tracker could give (finite angles within ±1.4 rad, positive
+    /// or unknown depth, finite origin, confidence in [0, 1]); the error says what is not.
+    pub fn check(&self) -> Result<(), String> {
         for (name, angle) in [("yaw", self.yaw_rad), ("pitch", self.pitch_rad)] {
             if !angle.is_finite() || angle.abs() > MAX_ANGLE_RAD {
                 return Err(format!(

@@ -136,27 +136,19 @@ fn answer(projector: &GazeProjector, gaze: &EyeGaze, id: Option<serde_json::Valu
     value.to_string()
 }
 
+/// A sample checked as the `raw_gaze` topic checks it; depth 0 is unknown, as on the wire.
 fn sample(yaw: f64, pitch: f64, depth: Option<f64>, origin: [f64; 3]) -> Result<EyeGaze> {
-    for (name, v) in [("yaw", yaw), ("pitch", pitch)] {
-        if !v.is_finite() || v.abs() > 1.4 {
-            bail!("{name} {v} is not an eye rotation in radians (|{name}| ≤ 1.4)");
-        }
-    }
-    let depth_m = match depth {
-        None => None,
-        Some(0.0) => None,
-        Some(d) if d.is_finite() && d > 0.0 => Some(d),
-        Some(d) => bail!("depth {d} must be a positive number of metres (or empty/0 for unknown)"),
-    };
-    Ok(EyeGaze {
+    let gaze = EyeGaze {
         yaw_rad: yaw,
         pitch_rad: pitch,
-        depth_m,
+        depth_m: depth.filter(|&d| d != 0.0),
         origin_cpf: Vector3::from(origin),
         stamp_ns: 0,
         confidence: None,
         source: None,
-    })
+    };
+    gaze.check().map_err(anyhow::Error::msg)?;
+    Ok(gaze)
 }
 
 fn parse_triple(text: &str) -> Result<EyeGaze> {
