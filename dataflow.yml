@@ -95,7 +95,7 @@ nodes:
       tick: dora/timer/millis/100
     outputs: [action_chunk]
     env:
-      CHECKPOINT: out/sim-reach/checkpoint
+      CHECKPOINT: models/sim-reach/checkpoint
       INSTRUCTION: handover the outlined object
 
   - id: g1-actuator

@@ -19,6 +19,12 @@
 # settings: configs/perception.yml (swap `prompt: { mode: contour }` for `contour+heatmap` there,
 # or set MODE below). Paths are relative to this file's folder, which dora makes the nodes'
 # working directory. Queues are lossless (backpressure) so that the recording is complete.
+#
+# One clock (docs/ARCHITECTURE.md): the recording was stamped on the simulator's clock; the
+# replayer re-stamps every message onto this host's clock as it sends it (RESTAMP: live), so the
+# policy can pair the replayed frames with the actuator's live robot_state. The graph ends by
+# itself: when the replay is over, each stage's inputs close in turn, the actuator ramps the
+# arms out, and g1-sim (whose `actuator_state` input then closes) stops.
 nodes:
   - id: replayer
     path: ../bin/replayer
@@ -26,6 +32,7 @@ nodes:
     env:
       FILE: ../recordings/demo.mcap
       SPEED: "1.0"
+      RESTAMP: live            # the default: stamps on this host's clock, originals kept
 
   - id: grounding
     path: ../bin/grounding
@@ -58,7 +65,7 @@ nodes:
       CONFIG: perception.yml
       FRAME_BUFFER: "300"      # the tracker may be this many frames behind the camera
 
-  # The policy (a checkpoint scripts/demo.sh trains once on the simulated task) drives the
+  # The policy (the shipped checkpoint, trained by configs/train-sim-reach.yml) drives the
   # simulated G1 through the actuator's real DDS path: g1-actuator → rt/arm_sdk → g1-sim.
   - id: policy
     path: ../bin/policy
@@ -69,7 +76,7 @@ nodes:
       tick: dora/timer/millis/100
     outputs: [action_chunk]
     env:
-      CHECKPOINT: ../out/sim-reach/checkpoint
+      CHECKPOINT: ../models/sim-reach/checkpoint
       INSTRUCTION: reach for the outlined cup
 
   - id: g1-actuator
@@ -84,6 +91,8 @@ nodes:
 
   - id: g1-sim
     path: ../bin/g1-sim
+    inputs:
+      actuator_state: g1-actuator/robot_state   # stop when the actuator is done
     outputs: [robot_state]
     env:
       CONFIG: g1-sim.yml

@@ -17,9 +17,12 @@
 #     └──robot_state (from rt/lowstate)──> policy
 #  recorder (out/session-{timestamp}.mcap) <── all of the above
 #
-# The policy runs a checkpoint of `gaze2act train`: make one first with
-#   bin/gaze2act train --config configs/train-sim-reach.yml --out out/sim-reach  (from the repository root)
-# (or set CHECKPOINT; nodes/groot-client swaps in for a GR00T server, see its README).
+# The policy runs the shipped checkpoint of `gaze2act train` (models/sim-reach, made by
+#   bin/gaze2act train --config configs/train-sim-reach.yml --out models/sim-reach)
+# or set CHECKPOINT to your own; nodes/groot-client swaps in for a GR00T server (its README).
+#
+# One clock (docs/ARCHITECTURE.md): sim-scene and g1-sim stamp on this host's clock and keep
+# the simulated time in `sim_time_ns`, so the policy pairs frames and robot states by stamp.
 # On the real robot: drop g1-sim, and give g1-actuator DOMAIN "0" and the NETWORK_INTERFACE
 # facing the G1 (see nodes/g1-actuator/README.md).
 #
@@ -79,7 +82,7 @@ nodes:
       tick: dora/timer/millis/100
     outputs: [action_chunk]
     env:
-      CHECKPOINT: ../out/sim-reach/checkpoint
+      CHECKPOINT: ../models/sim-reach/checkpoint
       INSTRUCTION: reach for the outlined cup
 
   - id: g1-actuator

@@ -16,6 +16,9 @@ source "$(dirname "${BASH_SOURCE[0]}")/env.sh"
 cd "$GAZE2ACT_ROOT"
 
 log() { printf '\033[1m[setup]\033[0m %s\n' "$*"; }
+# pip runs as root into project folders (--target), never into the system's site-packages: its
+# root-user warning does not apply.
+export PIP_ROOT_USER_ACTION=ignore
 
 # --- Debian packages -------------------------------------------------------------------------
 # PocketSphinx (the voice trigger's keyword spotter: library, headers, US English model, Debian's
@@ -128,7 +131,11 @@ pip_folder() {
   [ "$(cat "$stamp" 2>/dev/null)" = "$want" ] && return 0
   log "installing ${want} into $dir ($why)"
   rm -rf "$dir.partial"
-  python3 -m pip install --quiet --disable-pip-version-check --target "$dir.partial" "$@"
+  # --no-warn-conflicts: each folder is resolved on its own; pip would otherwise compare it
+  # with the system's unrelated packages (e.g. botocore's python-dateutil pin) and print an
+  # ERROR line about a conflict no gaze2act process ever loads.
+  python3 -m pip install --quiet --disable-pip-version-check --no-warn-conflicts \
+    --target "$dir.partial" "$@"
   echo "$want" > "$dir.partial/.gaze2act-installed"
   rm -rf "$dir"
   mv "$dir.partial" "$dir"

@@ -313,6 +313,7 @@ fn grounding_grounds_a_trigger_on_real_aria_gaze() -> Result<()> {
     env:
       FILE: {feed}
       LINGER_S: \"3\"
+      RESTAMP: recorded   # stamped on the glasses' device clock, as aria-capture here
   - id: grounding
     path: {grounding}
     inputs:

@@ -42,6 +42,7 @@ fn perception_yaml(
     env:
       FILE: {input}
       SPEED: \"0\"
+      RESTAMP: recorded   # the checks below compare stamps with the recording's
       # 1 s lost the last frames in flight when CI ran both tests of this file at once on 2 cores.
       LINGER_S: \"4\"
   - id: grounding

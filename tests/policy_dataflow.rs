@@ -165,6 +165,7 @@ fn chunks_follow_a_retriggered_target_at_once() -> Result<()> {
     env:
       FILE: {input}
       LINGER_S: \"2\"
+      RESTAMP: recorded   # the checks compare chunk stamps with the recording's
   - id: policy
     path: {policy}
     inputs:

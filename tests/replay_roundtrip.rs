@@ -37,7 +37,7 @@ fn replay_to_record_yaml(
         .map(|t| format!("      {t}:\n        source: replayer/{t}\n        queue_size: 1000\n        queue_policy: backpressure\n"))
         .collect();
     Ok(format!(
-        "nodes:\n  - id: replayer\n    path: {replayer}\n    outputs:\n{outputs}    env:\n      FILE: {input}\n      SPEED: \"{speed}\"\n  - id: recorder\n    path: {recorder}\n    inputs:\n{inputs}    env:\n      OUTPUT: {output}\n",
+        "nodes:\n  - id: replayer\n    path: {replayer}\n    outputs:\n{outputs}    env:\n      FILE: {input}\n      SPEED: \"{speed}\"\n      RESTAMP: recorded\n  - id: recorder\n    path: {recorder}\n    inputs:\n{inputs}    env:\n      OUTPUT: {output}\n",
         replayer = yaml_path(&binary("replayer")?),
         recorder = yaml_path(&binary("recorder")?),
         input = yaml_path(input),

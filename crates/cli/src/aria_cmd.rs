@@ -31,8 +31,8 @@ enum AriaCommand {
     /// by default: turned 90° clockwise).
     ///
     /// Examples:
-    ///   gaze2act aria project --calib calib.json --gaze=-0.3657,-0.1220,1.0
-    ///   gaze2act aria project --calib calib.json --gaze=0.1,-0.2,      # depth unknown: --default-depth
+    ///   gaze2act aria project --calib calib.json --gaze -0.3657,-0.1220,1.0
+    ///   gaze2act aria project --calib calib.json --gaze 0.1,-0.2,      # depth unknown: --default-depth
     ///   gaze2act aria project --calib calib.json --batch gaze.jsonl    # {"yaw":…,"pitch":…,"depth_m":…} per line
     Project(ProjectArgs),
 }
@@ -43,7 +43,12 @@ struct ProjectArgs {
     #[arg(long)]
     calib: PathBuf,
     /// One sample: YAW,PITCH,DEPTH (radians, radians, metres; an empty or 0 depth is unknown).
-    #[arg(long, conflicts_with = "batch", required_unless_present = "batch")]
+    #[arg(
+        long,
+        value_name = "YAW,PITCH,DEPTH",
+        conflicts_with = "batch",
+        required_unless_present = "batch"
+    )]
     gaze: Option<String>,
     /// Many samples: a JSON-lines file (`-` for stdin) of `{"yaw": rad, "pitch": rad,
     /// "depth_m": m?, "origin_cpf": [x, y, z]?}`; one output line per input line.

@@ -53,8 +53,10 @@ struct PlayArgs {
     /// Log the commands instead of sending them; the robot's state is still read.
     #[arg(long)]
     dry_run: bool,
-    /// How long to wait for the robot's first lowstate before giving up (s).
-    #[arg(long, default_value_t = 5.0)]
+    /// How long to wait for the robot's first lowstate before giving up (s). A peer on
+    /// CycloneDDS without the settings in crates/unitree/README.md announces itself only
+    /// every 8 s on an interface without multicast.
+    #[arg(long, default_value_t = 10.0)]
     wait_robot: f64,
 }
 
@@ -148,7 +150,7 @@ fn play(args: PlayArgs) -> Result<()> {
                 } => {
                     eprintln!("dry run: {phase:?} weight {weight:.2} arms {arm_q:.3?}");
                 }
-                Update::State(_) => {}
+                Update::State(_) | Update::Accepted { .. } => {}
             }
         }
         if failure.is_some() {

@@ -26,7 +26,7 @@ pub struct GroundArgs {
     #[arg(long, required_unless_present = "batch")]
     ego: Option<PathBuf>,
     /// Gaze point in ego-image pixels, `U,V`.
-    #[arg(long, required_unless_present = "batch", allow_hyphen_values = true)]
+    #[arg(long, value_name = "U,V", required_unless_present = "batch")]
     gaze: Option<String>,
     /// Robot camera image, PNG or JPEG.
     #[arg(long, required_unless_present = "batch")]

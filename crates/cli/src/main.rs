@@ -32,6 +32,7 @@ mod recording_cmd;
 mod render_cmd;
 mod report_cmd;
 mod segment_cmd;
+mod signed_args;
 mod train;
 mod voice_cmd;
 
@@ -77,11 +78,12 @@ enum Command {
 fn main() -> std::process::ExitCode {
     tracing_subscriber::fmt()
         .with_env_filter(
-            tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "warn".into()),
+            tracing_subscriber::EnvFilter::try_from_default_env()
+                .unwrap_or_else(|_| "warn,gaze2act_unitree=info,rustdds=error,zenoh=error".into()),
         )
         .with_writer(std::io::stderr)
         .init();
-    let result = match Cli::parse().command {
+    let result = match signed_args::parse::<Cli>().command {
         Command::Recording(args) => recording_cmd::run(args),
         Command::Aria(args) => aria_cmd::run(args),
         Command::Bench(args) => bench_cmd::run(args),

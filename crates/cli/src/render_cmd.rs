@@ -23,7 +23,7 @@ pub struct RenderArgs {
     mask: PathBuf,
     /// Fixation point p_t in image pixels, "U,V" (column, row; sub-pixel allowed). The heatmap is
     /// drawn only when the point falls inside the mask. Example: --point 312.5,240
-    #[arg(long, value_name = "U,V", value_parser = parse_point, allow_hyphen_values = true)]
+    #[arg(long, value_name = "U,V", value_parser = parse_point)]
     point: Option<PixelPoint>,
     /// Prompt mode: contour, heatmap, contour+heatmap or none; overrides the config file's `mode`.
     /// Default: the config's mode, or contour without a config. Example: --mode contour+heatmap

@@ -26,6 +26,8 @@ pub enum Update {
     /// The measured joints, at `robot_state_hz`.
     State(RobotState),
     Event(ControlEvent),
+    /// The controller took a chunk (stamped `stamp_ns`): it is tracked from now on.
+    Accepted { stamp_ns: u64 },
     /// A chunk the controller refused, and why (the previous target is held).
     Rejected(ChunkRejected),
     /// The command a dry run would have sent, at about 2 Hz (every tick at `debug` level).
@@ -125,7 +127,12 @@ pub fn run(
         loop {
             match commands.try_recv() {
                 Ok(Command::Chunk(chunk)) if !stopping => match controller.on_chunk(&chunk, now) {
-                    Ok(_) => report.chunks_accepted += 1,
+                    Ok(_) => {
+                        report.chunks_accepted += 1;
+                        on_update(Update::Accepted {
+                            stamp_ns: chunk.stamp_ns,
+                        });
+                    }
                     Err(e) => {
                         report.chunks_rejected += 1;
                         throttled(2, &|| format!("rejected an action chunk: {e}"));
@@ -168,9 +175,7 @@ pub fn run(
         }
         if now >= next_state {
             next_state = now + state_every;
-            let stamp_ns = std::time::SystemTime::now()
-                .duration_since(std::time::UNIX_EPOCH)
-                .map_or(0, |d| d.as_nanos() as u64);
+            let stamp_ns = gaze2act_messages::clock::now_ns();
             if let Some(state) = controller.robot_state(stamp_ns) {
                 on_update(Update::State(state));
             }

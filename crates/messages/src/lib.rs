@@ -27,6 +27,7 @@
 //! ```
 
 mod action;
+pub mod clock;
 mod depth;
 mod error;
 mod frame;

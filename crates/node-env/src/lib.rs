@@ -11,16 +11,52 @@ use std::str::FromStr;
 
 use anyhow::{Context, bail};
 
-/// Logs to stderr (dora captures it per node), filtered by `RUST_LOG`, `info` by default
-/// (rustdds only its errors: it warns about routine discovery and shutdown events).
+/// The log filter unless `RUST_LOG` says otherwise: our crates at `info`, the transports under
+/// them (rustdds, zenoh and its crates, whose targets all start with these names) only at
+/// `error`, because they warn about routine discovery, scouting and shutdown events.
+pub const DEFAULT_LOG_FILTER: &str = "info,rustdds=error,zenoh=error";
+
+/// Logs to stderr (dora captures it per node), filtered by `RUST_LOG`, else
+/// [`DEFAULT_LOG_FILTER`].
 pub fn init_logging() {
     tracing_subscriber::fmt()
         .with_env_filter(
             tracing_subscriber::EnvFilter::try_from_default_env()
-                .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info,rustdds=error")),
+                .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new(DEFAULT_LOG_FILTER)),
         )
         .with_writer(std::io::stderr)
         .init();
+}
+
+/// Rate-limits a repeated log line: the first call is let through, then at most one per
+/// `every`, each saying how many were held back in between. For "still waiting" messages:
+/// said once, then at a slow interval.
+#[derive(Debug, Clone)]
+pub struct Throttle {
+    every: std::time::Duration,
+    last: Option<std::time::Instant>,
+    held: u64,
+}
+
+impl Throttle {
+    pub fn new(every: std::time::Duration) -> Self {
+        Self {
+            every,
+            last: None,
+            held: 0,
+        }
+    }
+
+    /// `Some(occurrences since the last line, this one included)` when a line is due.
+    pub fn ready(&mut self) -> Option<u64> {
+        self.held += 1;
+        let now = std::time::Instant::now();
+        if self.last.is_some_and(|t| now.duration_since(t) < self.every) {
+            return None;
+        }
+        self.last = Some(now);
+        Some(std::mem::take(&mut self.held))
+    }
 }
 
 /// Connects to the dora daemon (the node must be started by `dora run`/`dora start`).
@@ -74,6 +110,16 @@ where
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn throttle_says_it_once_then_slowly() {
+        let mut t = Throttle::new(std::time::Duration::from_millis(50));
+        assert_eq!(t.ready(), Some(1));
+        assert_eq!(t.ready(), None);
+        assert_eq!(t.ready(), None);
+        std::thread::sleep(std::time::Duration::from_millis(60));
+        assert_eq!(t.ready(), Some(3));
+    }
 
     #[test]
     fn bools_and_numbers_parse_with_named_errors() {

@@ -14,9 +14,17 @@ use std::time::Duration;
 use anyhow::Context;
 use dora_node_api::dora_core::config::DataId;
 use dora_node_api::{DoraNode, Event, EventStream, Parameter};
+use gaze2act_messages::clock::{describe_stamp, now_ns};
 use gaze2act_messages::{ActionChunk, Image, Message, RobotState, Targets};
 
+use crate::Throttle;
 use crate::events::{Next, next_in_arrival_order};
+
+/// Frame and state stamps further apart than this cannot come from one session's clock: a
+/// pipeline lags by a few seconds at worst, a mixed-up clock by hours or years.
+pub const CLOCK_MISMATCH: Duration = Duration::from_secs(60);
+/// How often a stage that keeps waiting says so again.
+pub const WAITING_LOG_EVERY: Duration = Duration::from_secs(10);
 
 pub const PROMPTED_IMAGE: &str = "prompted_image";
 pub const ROBOT_STATE: &str = "robot_state";
@@ -90,13 +98,22 @@ pub fn run(
     let output = DataId::from(ACTION_CHUNK.to_owned());
     let mut instruction = config.instruction.clone();
     let mut frame: Option<Image> = None;
-    let mut state: Option<RobotState> = None;
+    let mut states = StateHistory::default();
     let mut targets: Option<Targets> = None;
     // Bumped on every accepted `targets` message, so that new targets alone ask again.
     let mut targets_version = 0u64;
     let mut last_asked: Option<(u64, u64, u64)> = None;
     let (mut sent, mut failed, mut skipped) = (0u64, 0u64, 0u64);
-    tracing::info!(source = source.name(), instruction, "policy stage ready");
+    let mut waiting_log = Throttle::new(WAITING_LOG_EVERY);
+    let mut skew_log = Throttle::new(WAITING_LOG_EVERY);
+    let mut clocks_reported = false;
+    tracing::info!(
+        source = source.name(),
+        instruction,
+        max_skew_ms = config.max_skew.as_secs_f64() * 1e3,
+        "policy stage ready: waiting for `prompted_image` and `robot_state` (a chunk per `tick` \
+         once both are from one moment)"
+    );
     loop {
         let event = match next_in_arrival_order(&mut events, None) {
             Next::Event(event) => event,
@@ -112,7 +129,7 @@ pub fn run(
                         Err(e) => tracing::warn!(error = %e, "frame dropped"),
                     },
                     ROBOT_STATE => match RobotState::decode(ROBOT_STATE, array, params) {
-                        Ok(s) => state = Some(s),
+                        Ok(s) => states.push(s),
                         Err(e) => tracing::warn!(error = %e, "robot state dropped"),
                     },
                     TARGETS => match Targets::decode(TARGETS, array, params) {
@@ -130,13 +147,17 @@ pub fn run(
                         None => tracing::warn!("instruction dropped: expected one UTF-8 string"),
                     },
                     TICK => {
-                        let (Some(f), Some(s)) = (&frame, &state) else {
+                        let (Some(f), Some(s)) =
+                            (&frame, frame.as_ref().and_then(|f| states.nearest(f.stamp_ns)))
+                        else {
                             skipped += 1;
-                            if skipped.is_power_of_two() {
-                                tracing::warn!(
+                            if let Some(ticks) = waiting_log.ready() {
+                                tracing::info!(
                                     have_frame = frame.is_some(),
-                                    have_state = state.is_some(),
-                                    "no observation yet: need both `prompted_image` and `robot_state`"
+                                    have_state = !states.is_empty(),
+                                    ticks_waited = ticks,
+                                    "waiting for an observation: need both `prompted_image` and \
+                                     `robot_state`"
                                 );
                             }
                             continue;
@@ -146,12 +167,32 @@ pub fn run(
                             continue; // nothing new to ask about
                         }
                         let skew = f.stamp_ns.abs_diff(s.stamp_ns);
+                        if skew > CLOCK_MISMATCH.as_nanos() as u64 {
+                            skipped += 1;
+                            if !clocks_reported {
+                                clocks_reported = true;
+                                tracing::error!("{}", clock_mismatch(f, s));
+                            } else if let Some(ticks) = skew_log.ready() {
+                                tracing::warn!(
+                                    skew_s = skew as f64 * 1e-9,
+                                    ticks_skipped = ticks,
+                                    "still no chunk: `prompted_image` and `robot_state` are on \
+                                     different clocks (see the error above)"
+                                );
+                            }
+                            continue;
+                        }
                         if skew > config.max_skew.as_nanos() as u64 {
                             skipped += 1;
-                            tracing::warn!(
-                                skew_ms = skew as f64 / 1e6,
-                                "frame and robot state are not from one moment (MAX_SKEW_MS): waiting"
-                            );
+                            if let Some(ticks) = skew_log.ready() {
+                                tracing::warn!(
+                                    skew_ms = skew as f64 / 1e6,
+                                    max_skew_ms = config.max_skew.as_secs_f64() * 1e3,
+                                    ticks_skipped = ticks,
+                                    "frame and robot state are not from one moment \
+                                     (MAX_SKEW_MS): waiting"
+                                );
+                            }
                             continue;
                         }
                         last_asked = Some(key);
@@ -203,4 +244,58 @@ pub fn run(
         "policy stage finished"
     );
     Ok(())
+}
+
+/// The robot states of the last [`StateHistory::SPAN`]: a frame is paired with the state
+/// stamped nearest to it, not merely the latest one, so that the time a frame spends in the
+/// perception stages does not count as skew.
+#[derive(Debug, Default)]
+struct StateHistory {
+    states: std::collections::VecDeque<RobotState>,
+}
+
+impl StateHistory {
+    const SPAN_NS: u64 = 3_000_000_000;
+    const MAX: usize = 512;
+
+    fn push(&mut self, state: RobotState) {
+        let newest = state.stamp_ns;
+        self.states.push_back(state);
+        while self.states.len() > Self::MAX
+            || self
+                .states
+                .front()
+                .is_some_and(|s| newest.saturating_sub(s.stamp_ns) > Self::SPAN_NS)
+        {
+            self.states.pop_front();
+        }
+    }
+
+    fn is_empty(&self) -> bool {
+        self.states.is_empty()
+    }
+
+    fn nearest(&self, stamp_ns: u64) -> Option<&RobotState> {
+        self.states
+            .iter()
+            .min_by_key(|s| s.stamp_ns.abs_diff(stamp_ns))
+    }
+}
+
+/// The one error a policy stage gives when its frame and robot state cannot be from one
+/// session: both stamps, which clock each looks like, and what to change.
+fn clock_mismatch(frame: &Image, state: &RobotState) -> String {
+    let now = now_ns();
+    format!(
+        "`prompted_image` and `robot_state` are on different clocks: no chunk can be computed. \
+         The frame (seq {}) is stamped {} ns — {}; the robot state {} ns — {}. Every stamp of a \
+         session must be the host's UNIX time (docs/ARCHITECTURE.md, one clock per session): \
+         replay recordings with the replayer's `RESTAMP: live` (its default), and give device or \
+         simulator nodes host-clock stamps (aria-capture `CLOCK: host`).",
+        frame.seq,
+        frame.stamp_ns,
+        describe_stamp(frame.stamp_ns, now),
+        state.stamp_ns,
+        describe_stamp(state.stamp_ns, now),
+    )
 }

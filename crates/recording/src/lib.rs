@@ -3,7 +3,8 @@
 //! [`RecordingWriter`] stores every dora message exactly (Arrow payload, metadata parameters,
 //! times) in a chunked, crash-safe MCAP file; [`RecordingReader`] streams them back, recovering
 //! the readable prefix of unfinished or damaged files; [`summarize`] gives per-topic statistics;
-//! [`ReplaySchedule`] is the replayer's timing. The crate knows nothing of the dora runtime:
+//! [`ReplaySchedule`] is the replayer's timing and [`StampMap`] re-stamps a replay onto the live
+//! clock. The crate knows nothing of the dora runtime:
 //! the `recorder` and `replayer` nodes and the `gaze2act recording` CLI are thin shells on it.
 //!
 //! # File format
@@ -84,6 +85,7 @@ mod foxglove;
 mod info;
 mod params;
 mod reader;
+mod restamp;
 mod scan;
 mod schedule;
 #[cfg(test)]
@@ -100,15 +102,12 @@ pub use foxglove::is_image;
 pub use info::{RecordingInfo, TopicInfo, summarize};
 pub use params::{parameters_from_json, parameters_to_json};
 pub use reader::{RecordedMessage, RecordingReader, decode_message};
+pub use restamp::{RECORDED_STAMP_KEY, Restamper, STAMP_KEY, StampMap};
 pub use scan::{ChannelInfo, RawMessage};
 pub use schedule::{LatenessStats, ReplaySchedule};
 pub use writer::{
     Compression, FoxgloveOutcome, MessageRecord, RecordingWriter, WriteStats, WriterOptions,
 };
 
-/// Nanoseconds since the UNIX epoch, now (0 if the clock is before 1970).
-pub fn now_ns() -> u64 {
-    std::time::SystemTime::now()
-        .duration_since(std::time::UNIX_EPOCH)
-        .map_or(0, |d| u64::try_from(d.as_nanos()).unwrap_or(u64::MAX))
-}
+/// Nanoseconds since the UNIX epoch, now: the session clock (`gaze2act_messages::clock`).
+pub use gaze2act_messages::clock::now_ns;

@@ -69,6 +69,11 @@ impl ReplaySchedule {
         Some(origin_at + Duration::from_nanos(offset_ns.min(u64::MAX as f64) as u64))
     }
 
+    /// When this pass's first message was due (`None` before it, and at speed 0).
+    pub fn origin(&self) -> Option<Instant> {
+        self.origin.map(|(_, at)| at)
+    }
+
     /// Sleeps until the message is due and returns how late it is now (zero at speed 0, when
     /// nothing is recorded). Call it right before sending.
     pub fn wait_until_due(&mut self, log_time_ns: u64) -> Duration {

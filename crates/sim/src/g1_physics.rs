@@ -54,6 +54,11 @@ impl JointCommand {
     }
 }
 
+/// The bodies the hands hang from (the Dex3 or rubber hand is fixed to each), left then right.
+const WRIST_BODIES: [&str; 2] = ["left_wrist_yaw_link", "right_wrist_yaw_link"];
+/// The hand point: this far out along the wrist link's x axis, about the middle of the palm.
+pub const HAND_POINT_OFFSET_M: f64 = 0.10;
+
 /// One joint as measured after a step: position (rad), velocity (rad/s) and the torque the
 /// motor applied in that step (N·m, after clamping).
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
@@ -84,6 +89,8 @@ pub struct G1Physics {
     applied: [f64; G1_MOTORS],
     rejected: u64,
     model_path: PathBuf,
+    /// Body ids of [`WRIST_BODIES`].
+    wrists: [usize; 2],
 }
 
 impl std::fmt::Debug for G1Physics {
@@ -161,6 +168,10 @@ impl G1Physics {
                 motor.range = model.jnt_range()[joint];
             }
         }
+        let wrists = [
+            element_id(&model, MjtObjBase::mjOBJ_BODY, "body", WRIST_BODIES[0])?,
+            element_id(&model, MjtObjBase::mjOBJ_BODY, "body", WRIST_BODIES[1])?,
+        ];
         let mut data = MjData::new(Box::new(model));
         data.forward();
         tracing::debug!(model = %model_path.display(), "G1 physics loaded");
@@ -171,6 +182,7 @@ impl G1Physics {
             applied: [0.0; G1_MOTORS],
             rejected: 0,
             model_path: model_path.to_owned(),
+            wrists,
         })
     }
 
@@ -235,6 +247,18 @@ impl G1Physics {
             self.data.ctrl_mut()[motor.actuator] = tau;
         }
         self.data.step();
+    }
+
+    /// Where the hands are after the last step, left then right: world metres, in the frame of
+    /// Unitree's file (pelvis welded at (0, 0, 0.793), facing +x). Each is the point
+    /// [`HAND_POINT_OFFSET_M`] out along the wrist link's x axis.
+    pub fn hand_points(&self) -> [[f64; 3]; 2] {
+        self.wrists.map(|body| {
+            let p = self.data.xpos()[body];
+            let r = self.data.xmat()[body];
+            // Row-major rotation: the link's x axis is its first column.
+            std::array::from_fn(|i| p[i] + r[3 * i] * HAND_POINT_OFFSET_M)
+        })
     }
 
     /// Every joint after the last step, in Unitree motor order.

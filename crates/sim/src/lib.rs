@@ -56,7 +56,9 @@ pub use config::{
 };
 pub use error::SimError;
 pub use frame::{GazeSample, RenderTimings, SimFrame, TriggerEvent};
-pub use g1_physics::{G1_JOINT_NAMES, G1_MOTORS, G1Physics, JointCommand, JointMeasurement};
+pub use g1_physics::{
+    G1_JOINT_NAMES, G1_MOTORS, G1Physics, HAND_POINT_OFFSET_M, JointCommand, JointMeasurement,
+};
 pub use head::HeadPose;
 pub use labels::{BACKGROUND, LabelImage, LabelTable, label_colour};
 pub use objects::ObjectKind;

@@ -4,6 +4,21 @@
 //!
 //! Samples go through this crate's byte-exact XCDR1 encoding ([`UnitreeMessage`]), not serde,
 //! so what travels is what Unitree's own serialiser writes.
+//!
+//! # Discovery without multicast
+//!
+//! rustdds finds peers by SPDP multicast (239.255.0.1) and, for peers on the same host, by
+//! unicast SPDP to `127.0.0.1` at the well-known SPDP ports of participant ids
+//! 0..[`SAME_HOST_PARTICIPANT_IDS`] (its `same_host_loopback`, on by default), answering a
+//! newly found participant at once. An interface without the `MULTICAST` flag (`lo` in most
+//! containers, CI runners and fresh network namespaces) leaves only that unicast path; rustdds
+//! 0.15 has no list of unicast peers (no "initial peers" in `DomainParticipantBuilder`), so a
+//! peer on another host is not found there at all, and a same-host peer is found promptly only
+//! if it listens on a well-known port (has a participant index) or sends its SPDP to ours.
+//! CycloneDDS, as Unitree's SDK configures it, does neither (random ports on `lo`, SPDP by
+//! multicast only, every 8 s);
+//! [`CYCLONEDDS_SAME_HOST`] is the configuration that makes it meet us within a second (see the
+//! crate's README).
 
 use std::marker::PhantomData;
 use std::net::IpAddr;
@@ -38,6 +53,36 @@ pub mod topics {
 /// The domain the G1 talks on; Unitree's simulator uses 1.
 pub const ROBOT_DOMAIN: u16 = 0;
 pub const SIM_DOMAIN: u16 = 1;
+
+/// rustdds' same-host unicast discovery reaches the participants with these ids (0..12: its
+/// `SPDP_LOCALHOST_PEER_COUNT`), i.e. those whose SPDP unicast port is
+/// `7400 + 250 * domain + 10 + 2 * id`.
+pub const SAME_HOST_PARTICIPANT_IDS: u16 = 12;
+
+/// CycloneDDS settings for a robot or simulator on Unitree's SDK running on the same host as
+/// gaze2act over `lo`: a participant index (so that it listens on a well-known port that our
+/// unicast SPDP reaches) and `127.0.0.1` as a unicast discovery peer (so that its SPDP reaches
+/// ours), multicast left as it is. Without them, on an `lo` without the `MULTICAST` flag and
+/// the SDK started first, it is found only at its next periodic SPDP (every 8 s).
+/// `CYCLONEDDS_URI` carries it to a plain CycloneDDS program; Unitree's
+/// `ChannelFactoryInitialize` hands CycloneDDS its own XML, so the variable never reaches it and
+/// the XML must replace `unitree_sdk2py.core.channel.ChannelConfigHasInterface` (the README
+/// shows both, with this text).
+pub const CYCLONEDDS_SAME_HOST: &str = r#"<CycloneDDS>
+  <Domain Id="any">
+    <General>
+      <Interfaces>
+        <NetworkInterface name="lo" priority="default" multicast="default"/>
+      </Interfaces>
+    </General>
+    <Discovery>
+      <ParticipantIndex>auto</ParticipantIndex>
+      <Peers>
+        <Peer address="127.0.0.1"/>
+      </Peers>
+    </Discovery>
+  </Domain>
+</CycloneDDS>"#;
 
 /// A message with its DDS type name and its XCDR1 sample (header included).
 pub trait UnitreeMessage: Sized + 'static {
@@ -102,7 +147,53 @@ pub fn interface_addresses(name: &str) -> Result<Vec<IpAddr>, DdsError> {
     Ok(found)
 }
 
+/// Whether an interface has the `MULTICAST` flag (`ip link set <name> multicast on`), by name;
+/// `None` if there is no such interface.
+pub fn interface_multicast(name: &str) -> Option<bool> {
+    netdev::get_interfaces()
+        .iter()
+        .find(|i| i.name == name)
+        .map(netdev::Interface::is_multicast)
+}
+
+/// Says once, at participant creation, how discovery will go when multicast is out.
+fn log_discovery_path(domain: u16, interface: Option<&str>) {
+    let interfaces = netdev::get_interfaces();
+    let used = interfaces
+        .iter()
+        .filter(|i| interface.is_none_or(|name| i.name == name) && !i.ipv4.is_empty());
+    let (multicast, plain): (Vec<_>, Vec<_>) = used.partition(|i| i.is_multicast());
+    if !multicast.is_empty() || plain.is_empty() {
+        return;
+    }
+    let names = plain
+        .iter()
+        .map(|i| i.name.as_str())
+        .collect::<Vec<_>>()
+        .join(", ");
+    let first = 7400 + 250 * u32::from(domain) + 10;
+    let last = first + 2 * (u32::from(SAME_HOST_PARTICIPANT_IDS) - 1);
+    if plain.iter().all(|i| i.is_loopback()) {
+        tracing::info!(
+            "DDS domain {domain} on {names}: no MULTICAST flag, so discovery is unicast to \
+             same-host peers (127.0.0.1, SPDP ports {first}-{last}; rustdds' \"No multicast \
+             joins succeeded\" is expected); Unitree's SDK is found promptly with the CycloneDDS \
+             settings in gaze2act-unitree's README"
+        );
+    } else {
+        tracing::warn!(
+            "DDS domain {domain} on {names}: no MULTICAST flag, so discovery is unicast to \
+             same-host peers only (127.0.0.1, SPDP ports {first}-{last}); a robot on another \
+             host will not be found (rustdds has no list of unicast peers): enable multicast on \
+             the interface"
+        );
+    }
+}
+
 /// A DDS participant on one domain, optionally pinned to one network interface.
+///
+/// No list of unicast discovery peers: rustdds 0.15's `DomainParticipantBuilder` has none (its
+/// only unicast discovery is the fixed same-host one; see the module's docs).
 pub struct Channels {
     participant: DomainParticipant,
     domain: u16,
@@ -111,11 +202,17 @@ pub struct Channels {
 impl Channels {
     /// `interface`: e.g. `eth0` on the robot's network, `lo` for the simulator; `None` uses
     /// every interface.
+    ///
+    /// On an interface without multicast it logs one line saying that discovery is unicast to
+    /// same-host peers (INFO on loopback, WARN elsewhere, where a robot on another host cannot
+    /// be found).
     pub fn new(domain: u16, interface: Option<&str>) -> Result<Self, DdsError> {
-        let mut builder = DomainParticipantBuilder::new(domain);
+        // Same-host unicast SPDP (rustdds' default, relied on): see the module's docs.
+        let mut builder = DomainParticipantBuilder::new(domain).same_host_loopback(true);
         if let Some(name) = interface {
             builder = builder.with_only_networks(interface_addresses(name)?);
         }
+        log_discovery_path(domain, interface);
         let participant = builder.build().map_err(|e| DdsError::Participant {
             domain,
             reason: e.to_string(),

@@ -2,62 +2,17 @@
 //! CycloneDDS) on domain 1 over loopback, as Unitree's simulator runs: our `rt/arm_sdk` and
 //! Dex3 commands reach it and pass Unitree's CRC code, and the `rt/lowstate` it publishes
 //! reaches us and passes ours. The SDK comes from `scripts/setup.sh`
-//! (`$GAZE2ACT_DEPS/python-unitree`).
+//! (`$GAZE2ACT_DEPS/python-unitree`). It runs with the same-host CycloneDDS settings
+//! (`CYCLONEDDS_SAME_HOST`, as the README tells users), so that it is found within a second
+//! even where `lo` has no multicast (`discovery.rs` tests that, and the SDK's own settings).
 
-use std::io::{BufRead, BufReader, Lines};
-use std::path::PathBuf;
-use std::process::{Child, ChildStdout, Command, Stdio};
 use std::time::{Duration, Instant};
 
-use gaze2act_unitree::dds::{Channels, SIM_DOMAIN, topics};
+use gaze2act_unitree::dds::{CYCLONEDDS_SAME_HOST, Channels, SIM_DOMAIN, topics};
 use gaze2act_unitree::hg::{DEX3_MOTORS, HandCmd, LowCmd, LowState, MotorCmd, dex3_mode};
 use serde_json::Value;
 
-/// Kills the peer when the test ends, passed or not.
-struct Peer {
-    child: Child,
-    lines: Lines<BufReader<ChildStdout>>,
-}
-
-impl Drop for Peer {
-    fn drop(&mut self) {
-        let _ = self.child.kill();
-        let _ = self.child.wait();
-    }
-}
-
-fn deps() -> PathBuf {
-    std::env::var_os("GAZE2ACT_DEPS").map_or_else(
-        || {
-            let home = std::env::var_os("HOME").expect("HOME is set");
-            PathBuf::from(home).join(".cache/gaze2act/deps")
-        },
-        PathBuf::from,
-    )
-}
-
-fn start_peer(seconds: u32) -> Peer {
-    let python_path = deps().join("python-unitree");
-    let script = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/peers/unitree_peer.py");
-    let mut child = Command::new("python3")
-        .arg(&script)
-        .args([SIM_DOMAIN.to_string(), "lo".into(), seconds.to_string()])
-        .env("PYTHONPATH", &python_path)
-        .stdout(Stdio::piped())
-        .spawn()
-        .expect("python3 runs");
-    let mut lines = BufReader::new(child.stdout.take().expect("piped stdout")).lines();
-    let first = lines.next().and_then(Result::ok).unwrap_or_default();
-    assert_eq!(
-        first.trim(),
-        "ready",
-        "{} did not start (PYTHONPATH={}: unitree-sdk2py-dimos and cyclonedds come from \
-         ./scripts/setup.sh)",
-        script.display(),
-        python_path.display()
-    );
-    Peer { child, lines }
-}
+mod support;
 
 /// An arm_sdk command as the actuator sends one: arms at `q`, weight `w`.
 fn arm_command(q: f32, weight: f32, mode_machine: u8, marker: u32) -> LowCmd {
@@ -82,7 +37,7 @@ fn arm_command(q: f32, weight: f32, mode_machine: u8, marker: u32) -> LowCmd {
 
 #[test]
 fn unitrees_sdk_reads_our_commands_and_we_read_its_state() {
-    let mut peer = start_peer(30);
+    let (peer, _) = support::start_unitree_peer(SIM_DOMAIN, "lo", 30, Some(CYCLONEDDS_SAME_HOST));
     let dds = Channels::new(SIM_DOMAIN, Some("lo")).expect("a participant on lo");
     let arm = dds
         .publisher::<LowCmd>(topics::ARM_SDK)
@@ -151,10 +106,8 @@ fn unitrees_sdk_reads_our_commands_and_we_read_its_state() {
     arm.write(arm_command(0.0, 1.0, mode_machine, 0xFFFF))
         .expect("write");
 
-    let report = peer
-        .lines
-        .next()
-        .and_then(Result::ok)
+    let (_, report) = peer
+        .wait_line(|l| l.starts_with('{'), Duration::from_secs(30))
         .expect("the peer reports");
     let r: Value = serde_json::from_str(&report).expect("JSON report");
     eprintln!(

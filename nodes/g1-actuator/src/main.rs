@@ -39,6 +39,28 @@ fn config() -> anyhow::Result<ActuatorConfig> {
     Ok(config)
 }
 
+/// What became of the chunks so far, sent with every `robot_state` (metadata
+/// `chunks_accepted`, `chunks_rejected`, and `last_rejection` once one was refused) so that a
+/// recording shows whether the robot took the policy's actions.
+#[derive(Debug, Default)]
+struct ChunkCounts {
+    accepted: u64,
+    rejected: u64,
+    last_rejection: Option<String>,
+}
+
+impl ChunkCounts {
+    fn annotate(&self, parameters: &mut dora_node_api::MetadataParameters) {
+        use dora_node_api::Parameter;
+        let int = |v: u64| Parameter::Integer(i64::try_from(v).unwrap_or(i64::MAX));
+        parameters.insert("chunks_accepted".into(), int(self.accepted));
+        parameters.insert("chunks_rejected".into(), int(self.rejected));
+        if let Some(reason) = &self.last_rejection {
+            parameters.insert("last_rejection".into(), Parameter::String(reason.clone()));
+        }
+    }
+}
+
 fn main() -> anyhow::Result<()> {
     gaze2act_node_env::init_logging();
     let config = config()?;
@@ -71,17 +93,24 @@ fn main() -> anyhow::Result<()> {
         .iter()
         .any(|o| o.as_str() == ROBOT_STATE);
     let mut stopping = false;
+    let mut chunks = ChunkCounts::default();
     loop {
         // Forward what the control loop reported.
         for update in outbox.try_iter() {
-            if let Update::State(state) = update {
-                if !publishes_state {
-                    continue;
+            match update {
+                Update::Accepted { .. } => chunks.accepted += 1,
+                Update::Rejected(reason) => {
+                    chunks.rejected += 1;
+                    chunks.last_rejection = Some(reason.to_string());
                 }
-                match state.encode() {
-                    Ok(m) => gaze2act_node_env::send(&mut node, &output, m.parameters, m.array)?,
+                Update::State(state) if publishes_state => match state.encode() {
+                    Ok(mut m) => {
+                        chunks.annotate(&mut m.parameters);
+                        gaze2act_node_env::send(&mut node, &output, m.parameters, m.array)?;
+                    }
                     Err(e) => tracing::warn!(error = %e, "robot state not sent"),
-                }
+                },
+                _ => {}
             }
         }
         if control.is_finished() {

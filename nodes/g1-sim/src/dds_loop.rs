@@ -4,13 +4,12 @@
 use std::time::{Duration, Instant};
 
 use anyhow::Context as _;
-use gaze2act_messages::RobotState;
 use gaze2act_unitree::dds::{Channels, Publisher, Subscriber, topics};
 use gaze2act_unitree::hg::{HandCmd, HandState, LowCmd, LowState};
 
 use crate::config::G1SimConfig;
 use crate::hands::HandSide;
-use crate::sim::G1Sim;
+use crate::sim::{G1Sim, SimRobotState};
 
 /// The deadline is slept to within this much, then spun to.
 const SPIN: Duration = Duration::from_micros(200);
@@ -130,7 +129,7 @@ impl DdsLink {
 pub fn run_loop(
     config: &G1SimConfig,
     mut should_stop: impl FnMut() -> bool,
-    mut on_robot_state: impl FnMut(&RobotState) -> anyhow::Result<()>,
+    mut on_robot_state: impl FnMut(&SimRobotState) -> anyhow::Result<()>,
 ) -> anyhow::Result<LoopStats> {
     let mut sim = G1Sim::load(config)?;
     let mut dds = DdsLink::open(config)?;
@@ -198,7 +197,7 @@ pub fn run_loop(
             next_hand = next_on_grid(next_hand, hand_period, now);
         }
         if now >= next_state {
-            on_robot_state(&sim.robot_state())?;
+            on_robot_state(&sim.sim_robot_state())?;
             stats.robot_states += 1;
             next_state = next_on_grid(next_state, state_period, now);
         }

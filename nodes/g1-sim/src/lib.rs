@@ -21,4 +21,4 @@ pub use hands::{Dex3StandIn, HandRejection, HandSide, dex3_limits};
 pub use robot::{
     ARM_SDK_FIRST_MOTOR, ARM_SDK_WEIGHT_MOTOR, DropCounts, OnboardController, Rejection,
 };
-pub use sim::{G1Sim, LEFT_ARM_MOTORS, RIGHT_ARM_MOTORS};
+pub use sim::{G1Sim, LEFT_ARM_MOTORS, RIGHT_ARM_MOTORS, SimRobotState, keys};

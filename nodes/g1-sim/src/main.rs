@@ -7,12 +7,15 @@ use anyhow::Context as _;
 use dora_node_api::dora_core::config::DataId;
 use dora_node_api::{DoraNode, Event, EventStream, StopCause, TryRecvError};
 use g1_sim::G1SimConfig;
-use gaze2act_messages::Message as _;
 
 /// Default config when `CONFIG` is not set.
 const DEFAULT_CONFIG: &str = "configs/g1-sim.yml";
 /// The dora output with the arm and hand joints.
 const ROBOT_STATE: &str = "robot_state";
+/// Optional input: the commanding node's output (e.g. `g1-actuator/robot_state`). Its data is
+/// ignored; when it closes (that node finished), dora stops g1-sim, so that a graph replaying a
+/// recording ends by itself.
+const ACTUATOR_STATE: &str = "actuator_state";
 
 fn main() -> anyhow::Result<()> {
     gaze2act_node_env::init_logging();
@@ -32,7 +35,7 @@ fn run(mut node: DoraNode, mut events: EventStream, config: &G1SimConfig) -> any
         tracing::info!("`robot_state` is not declared as an output; not sending it");
     }
     let should_stop = || poll_stop(&mut events);
-    let on_state = |state: &gaze2act_messages::RobotState| {
+    let on_state = |state: &g1_sim::SimRobotState| {
         if !send_state {
             return Ok(());
         }
@@ -60,7 +63,7 @@ fn poll_stop(events: &mut EventStream) -> bool {
                 }
                 return true;
             }
-            Ok(Event::Input { id, .. }) if id.as_str() == "tick" => {}
+            Ok(Event::Input { id, .. }) if matches!(id.as_str(), "tick" | ACTUATOR_STATE) => {}
             Ok(Event::Input { id, .. }) => tracing::warn!(input = %id, "ignoring unexpected input"),
             Ok(other) => tracing::debug!(event = ?other, "ignoring event"),
             Err(TryRecvError::Empty) => return false,

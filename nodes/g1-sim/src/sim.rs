@@ -2,7 +2,8 @@
 //! two Dex3 stand-ins, stepped together, with the messages the robot publishes.
 
 use anyhow::Context as _;
-use gaze2act_messages::{JointLayout, RobotState};
+use gaze2act_messages::clock::SIM_TIME_KEY;
+use gaze2act_messages::{Encoded, EncodeError, JointLayout, Message as _, Parameter, RobotState};
 use gaze2act_sim::{G1_JOINT_NAMES, G1_MOTORS, G1Physics, SimError};
 use gaze2act_unitree::hg::{HandCmd, HandState, ImuState, LowCmd, LowState, MotorState};
 
@@ -146,8 +147,8 @@ impl G1Sim {
         self.hand(side).state()
     }
 
-    /// The dora `robot_state`: G1 arms (motors 15–28) and the hand stand-ins, stamped with the
-    /// simulated time.
+    /// The dora `robot_state`: G1 arms (motors 15–28) and the hand stand-ins, stamped on the
+    /// session clock (the host's UNIX time now; the simulated time is in [`SimRobotState`]).
     pub fn robot_state(&self) -> RobotState {
         let joints = self.physics.joints();
         let mut positions = Vec::with_capacity(28);
@@ -164,7 +165,23 @@ impl G1Sim {
             layout: JointLayout::g1_arms_and_hands(),
             positions,
             velocities,
-            stamp_ns: (self.physics.time() * 1e9).round() as u64,
+            stamp_ns: gaze2act_messages::clock::now_ns(),
+        }
+    }
+
+    /// [`G1Sim::robot_state`] with what the simulator alone knows: its own time, where the
+    /// hands are, and what it has accepted.
+    pub fn sim_robot_state(&self) -> SimRobotState {
+        let (arm_sdk_ok, lowcmd_ok) = self.controller.accepted();
+        let hand_ok = self.hands.iter().map(|h| h.counts().1).sum();
+        SimRobotState {
+            state: self.robot_state(),
+            sim_time_ns: (self.physics.time() * 1e9).round() as u64,
+            hand_points: self.physics.hand_points(),
+            arm_sdk_ok,
+            lowcmd_ok,
+            hand_ok,
+            arm_sdk_weight: self.controller.arm_sdk_weight(),
         }
     }
 
@@ -173,5 +190,57 @@ impl G1Sim {
         G1_JOINT_NAMES[LEFT_ARM_MOTORS.start..G1_MOTORS]
             .iter()
             .copied()
+    }
+}
+
+/// g1-sim's `robot_state` message: the joints, plus metadata for reports and tests.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SimRobotState {
+    pub state: RobotState,
+    /// Simulated time, ns (metadata `sim_time_ns`).
+    pub sim_time_ns: u64,
+    /// Left and right hand points, world metres in the G1 file's frame (pelvis at
+    /// (0, 0, 0.793), facing +x): metadata `left_hand_m`, `right_hand_m`.
+    pub hand_points: [[f64; 3]; 2],
+    /// `rt/arm_sdk` and `rt/lowcmd` commands taken so far (CRC and values valid): metadata
+    /// `arm_sdk_ok`, `lowcmd_ok`.
+    pub arm_sdk_ok: u64,
+    pub lowcmd_ok: u64,
+    /// Dex3 commands taken, both hands: metadata `hand_cmd_ok`.
+    pub hand_ok: u64,
+    /// The arm_sdk blend weight in force (0 = the robot's own posture): `arm_sdk_weight`.
+    pub arm_sdk_weight: f64,
+}
+
+/// Metadata keys of [`SimRobotState`].
+pub mod keys {
+    pub const LEFT_HAND: &str = "left_hand_m";
+    pub const RIGHT_HAND: &str = "right_hand_m";
+    pub const ARM_SDK_OK: &str = "arm_sdk_ok";
+    pub const LOWCMD_OK: &str = "lowcmd_ok";
+    pub const HAND_CMD_OK: &str = "hand_cmd_ok";
+    pub const ARM_SDK_WEIGHT: &str = "arm_sdk_weight";
+}
+
+impl SimRobotState {
+    pub fn encode(&self) -> Result<Encoded, EncodeError> {
+        let mut message = self.state.encode()?;
+        let int = |v: u64| Parameter::Integer(i64::try_from(v).unwrap_or(i64::MAX));
+        let p = &mut message.parameters;
+        p.insert(SIM_TIME_KEY.into(), int(self.sim_time_ns));
+        for (key, point) in [keys::LEFT_HAND, keys::RIGHT_HAND]
+            .into_iter()
+            .zip(self.hand_points)
+        {
+            p.insert(key.into(), Parameter::ListFloat(point.to_vec()));
+        }
+        p.insert(keys::ARM_SDK_OK.into(), int(self.arm_sdk_ok));
+        p.insert(keys::LOWCMD_OK.into(), int(self.lowcmd_ok));
+        p.insert(keys::HAND_CMD_OK.into(), int(self.hand_ok));
+        p.insert(
+            keys::ARM_SDK_WEIGHT.into(),
+            Parameter::Float(self.arm_sdk_weight),
+        );
+        Ok(message)
     }
 }

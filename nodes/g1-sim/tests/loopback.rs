@@ -36,7 +36,7 @@ fn lowstate_at_500_hz_and_arm_sdk_moves_the_elbow() {
                 &config,
                 || stop.load(Ordering::Relaxed),
                 |state| {
-                    assert_eq!(state.positions.len(), 28);
+                    assert_eq!(state.state.positions.len(), 28);
                     robot_states.fetch_add(1, Ordering::Relaxed);
                     Ok(())
                 },

@@ -1,5 +1,5 @@
 //! Replayer configuration: a YAML file (env `CONFIG`) and/or env `FILE`, `SPEED`, `LOOP`,
-//! `TOPICS`, which override the file's keys.
+//! `TOPICS`, `RESTAMP`, which override the file's keys.
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -30,6 +30,32 @@ pub struct ReplayerConfig {
     pub topics: Option<Vec<String>>,
     /// Recorded topic -> output id (default: the topic name itself).
     pub rename: BTreeMap<String, String>,
+    /// Which clock the replayed `stamp_ns` are on (YAML key `restamp`, env `RESTAMP`).
+    pub restamp: Restamp,
+}
+
+/// Which clock replayed messages are stamped on.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Restamp {
+    /// The live clock (the default): each stamp becomes the host's UNIX time at which the
+    /// message goes out, so that replayed frames pair with live stages' messages (one clock
+    /// per session, docs/ARCHITECTURE.md). The recorded stamp is kept as `recorded_stamp_ns`.
+    #[default]
+    Live,
+    /// The stamps as recorded (to reproduce a session's own timing offline, no live stage).
+    Recorded,
+}
+
+impl std::str::FromStr for Restamp {
+    type Err = anyhow::Error;
+    fn from_str(s: &str) -> anyhow::Result<Self> {
+        match s.trim().to_ascii_lowercase().as_str() {
+            "live" => Ok(Self::Live),
+            "recorded" => Ok(Self::Recorded),
+            other => bail!("env RESTAMP={other:?}: expected `live` or `recorded`"),
+        }
+    }
 }
 
 /// The part of the config that may come from a YAML file, every key optional.
@@ -45,14 +71,16 @@ struct PartialConfig {
     topics: Option<Vec<String>>,
     #[serde(default)]
     rename: BTreeMap<String, String>,
+    restamp: Option<Restamp>,
 }
 
 impl ReplayerConfig {
     /// Reads env `CONFIG` (a YAML file) first, then lets env `FILE`, `SPEED`, `LOOP`
-    /// (`true`/`false`/`1`/`0`) and `TOPICS` (comma-separated) override single keys.
+    /// (`true`/`false`/`1`/`0`), `TOPICS` (comma-separated) and `RESTAMP` (`live`/`recorded`)
+    /// override single keys.
     pub fn from_env() -> anyhow::Result<Self> {
         let var = gaze2act_node_env::var;
-        Self::from_sources(
+        let mut config = Self::from_sources(
             var("CONFIG").as_deref().map(Path::new),
             var("FILE"),
             var("SPEED"),
@@ -60,7 +88,11 @@ impl ReplayerConfig {
             var("TOPICS"),
             var("LINGER_S"),
             var("START_DELAY_S"),
-        )
+        )?;
+        if let Some(v) = var("RESTAMP") {
+            config.restamp = v.parse()?;
+        }
+        Ok(config)
     }
 
     fn from_sources(
@@ -120,6 +152,7 @@ impl ReplayerConfig {
             start_delay,
             topics: partial.topics,
             rename: partial.rename,
+            restamp: partial.restamp.unwrap_or_default(),
         })
     }
 }
@@ -155,6 +188,24 @@ mod tests {
         assert_eq!(c.file, PathBuf::from("b.mcap"));
         assert_eq!((c.speed, c.looping), (0.0, false));
         assert_eq!(c.topics, Some(vec!["gaze".to_owned(), "image".to_owned()]));
+        assert_eq!(c.restamp, Restamp::Live);
+        Ok(())
+    }
+
+    #[test]
+    fn restamp_is_live_unless_told_recorded() -> anyhow::Result<()> {
+        let dir = tempfile::tempdir()?;
+        let path = dir.path().join("replay.yml");
+        std::fs::write(&path, "file: a.mcap\nrestamp: recorded\n")?;
+        let c = ReplayerConfig::from_sources(Some(&path), None, None, None, None, None, None)?;
+        assert_eq!(c.restamp, Restamp::Recorded);
+        assert_eq!(" Live ".parse::<Restamp>()?, Restamp::Live);
+        let err = "sim".parse::<Restamp>().err().map(|e| e.to_string());
+        assert!(err.is_some_and(|e| e.contains("RESTAMP") && e.contains("recorded")));
+        std::fs::write(&path, "file: a.mcap\nrestamp: wall\n")?;
+        assert!(
+            ReplayerConfig::from_sources(Some(&path), None, None, None, None, None, None).is_err()
+        );
         Ok(())
     }
 

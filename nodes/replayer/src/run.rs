@@ -7,10 +7,11 @@ use anyhow::{Context, bail};
 use dora_node_api::dora_core::config::DataId;
 use dora_node_api::{DoraNode, Event, EventStream};
 use gaze2act_recording::{
-    MESSAGE_ENCODING, RecordingError, RecordingInfo, RecordingReader, ReplaySchedule, summarize,
+    MESSAGE_ENCODING, RecordingError, RecordingInfo, RecordingReader, ReplaySchedule, Restamper,
+    StampMap, now_ns, summarize,
 };
 
-use crate::config::ReplayerConfig;
+use crate::config::{ReplayerConfig, Restamp};
 
 /// While waiting for a message further away than this, the loop watches for `Stop`.
 const STOP_POLL: Duration = Duration::from_millis(20);
@@ -95,7 +96,26 @@ pub fn run(
         .iter()
         .map(|(topic, out)| (topic.clone(), DataId::from(out.clone())))
         .collect();
-    tracing::info!(file, speed = config.speed, looping = config.looping, topics = ?plan, "replaying");
+    // One clock per session: map the recorded stamps onto the host clock of this replay.
+    let stamps = match config.restamp {
+        Restamp::Live => Some(
+            StampMap::scan(&config.file, |t| outputs.contains_key(t))
+                .with_context(|| format!("cannot read the stamps of `{file}`"))?,
+        ),
+        Restamp::Recorded => None,
+    };
+    tracing::info!(
+        file,
+        speed = config.speed,
+        looping = config.looping,
+        topics = ?plan,
+        restamp = ?config.restamp,
+        "replaying ({})",
+        match config.restamp {
+            Restamp::Live => "stamps re-stamped onto this host's clock; originals in recorded_stamp_ns",
+            Restamp::Recorded => "stamps as recorded",
+        }
+    );
 
     // dora routes each output through the daemon until its startup handshake with the
     // receivers completes; messages sent in that window arrive late in a burst. Waiting
@@ -109,6 +129,8 @@ pub fn run(
             break;
         }
         schedule.restart();
+        // Host time at which this pass's first message was due (set when it goes out).
+        let mut anchor_ns: Option<u64> = None;
         let mut sent_this_pass = 0u64;
         let reader = RecordingReader::open(&config.file)
             .with_context(|| format!("cannot replay `{file}`"))?;
@@ -134,7 +156,15 @@ pub fn run(
                 break 'passes;
             }
             let late = schedule.wait_until_due(msg.log_time_ns);
-            gaze2act_node_env::send(&mut node, output, msg.parameters, msg.array)?;
+            let (mut parameters, mut array) = (msg.parameters, msg.array);
+            if let Some(map) = &stamps {
+                let anchor = *anchor_ns.get_or_insert_with(|| {
+                    let since_origin = schedule.origin().map_or(Duration::ZERO, |o| o.elapsed());
+                    now_ns().saturating_sub(since_origin.as_nanos() as u64)
+                });
+                array = Restamper::new(map, anchor, config.speed).apply(&mut parameters, array);
+            }
+            gaze2act_node_env::send(&mut node, output, parameters, array)?;
             sent += 1;
             sent_this_pass += 1;
             tracing::trace!(topic = msg.topic, %output, late_us = late.as_micros() as u64, "sent");
@@ -251,6 +281,7 @@ mod tests {
             linger: Duration::ZERO,
             start_delay: Duration::ZERO,
             topics: topics.map(|t| t.into_iter().map(str::to_owned).collect()),
+            restamp: Restamp::Live,
             rename: rename
                 .iter()
                 .map(|(a, b)| ((*a).to_owned(), (*b).to_owned()))

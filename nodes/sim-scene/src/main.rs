@@ -77,7 +77,8 @@ fn run(mut node: DoraNode, mut events: EventStream, config: NodeConfig) -> anyho
                     scene.restart();
                 }
                 let frame = scene.step().context("simulation step failed")?;
-                out.send(&mut node, &frame, scene.labels())?;
+                let stamp_ns = gaze2act_messages::clock::now_ns();
+                out.send(&mut node, &frame, scene.labels(), stamp_ns)?;
             }
             Event::Input { id, .. } => tracing::warn!(input = %id, "ignoring unexpected input"),
             Event::InputClosed { id } if id.as_str() == TICK => {

@@ -3,6 +3,7 @@
 use anyhow::Context as _;
 use dora_node_api::dora_core::config::DataId;
 use dora_node_api::{DoraNode, Parameter};
+use gaze2act_messages::clock::SIM_TIME_KEY;
 use gaze2act_messages::{Encoded, Gaze, Image, ImageEncoding, Message, PixelPoint, Trigger};
 use gaze2act_sim::{FrameEncoding, LabelImage, LabelTable, OutputConfig, RgbImage, SimFrame};
 
@@ -44,14 +45,16 @@ impl Outputs {
         }
     }
 
-    /// Sends every message of `frame`.
+    /// Sends every message of `frame`, stamped `stamp_ns` on the session clock.
     pub fn send(
         &mut self,
         node: &mut DoraNode,
         frame: &SimFrame,
         labels: &LabelTable,
+        stamp_ns: u64,
     ) -> anyhow::Result<()> {
-        for (id, message) in frame_messages(frame, labels, self.encoding, self.jpeg_quality)? {
+        let messages = frame_messages(frame, labels, self.encoding, self.jpeg_quality, stamp_ns)?;
+        for (id, message) in messages {
             let output = DataId::from(id.to_owned());
             gaze2act_node_env::send(node, &output, message.parameters, message.array)?;
         }
@@ -60,14 +63,19 @@ impl Outputs {
 }
 
 /// The messages of one step, in sending order: frames, gaze, triggers, ground truth.
+///
+/// Every message of the step carries `stamp_ns` (the session clock, the host's UNIX time when
+/// the step was rendered: one clock per session, docs/ARCHITECTURE.md) and the simulated time
+/// in `sim_time_ns` (for a trigger, the simulated moment it was heard).
 pub fn frame_messages(
     frame: &SimFrame,
     labels: &LabelTable,
     encoding: FrameEncoding,
     jpeg_quality: u8,
+    stamp_ns: u64,
 ) -> anyhow::Result<Vec<(&'static str, Encoded)>> {
     let mut messages = Vec::with_capacity(6);
-    let stamp = frame.t_ns;
+    let stamp = stamp_ns;
     messages.push((
         EGO_IMAGE,
         encode_frame(
@@ -104,9 +112,13 @@ pub fn frame_messages(
         let trigger = Trigger {
             keyword: event.keyword.clone(),
             slot: event.slot,
-            stamp_ns: event.t_ns,
+            stamp_ns: stamp,
         };
-        messages.push((TRIGGER, trigger.encode().context("trigger")?));
+        let mut message = trigger.encode().context("trigger")?;
+        message
+            .parameters
+            .insert(SIM_TIME_KEY.to_owned(), sim_time(event.t_ns));
+        messages.push((TRIGGER, message));
     }
     if let Some(mask) = &frame.ego_labels {
         let mut message = encode_labels(mask, labels, EGO_FRAME_ID, stamp, frame.seq)?;
@@ -124,7 +136,18 @@ pub fn frame_messages(
             encode_labels(mask, labels, ROBOT_FRAME_ID, stamp, frame.seq)?,
         ));
     }
+    for (id, message) in &mut messages {
+        if *id != TRIGGER {
+            message
+                .parameters
+                .insert(SIM_TIME_KEY.to_owned(), sim_time(frame.t_ns));
+        }
+    }
     Ok(messages)
+}
+
+fn sim_time(t_ns: u64) -> Parameter {
+    Parameter::Integer(i64::try_from(t_ns).unwrap_or(i64::MAX))
 }
 
 fn encode_frame(

@@ -11,7 +11,7 @@ use std::path::Path;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::mpsc::Sender;
-use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
+use std::time::{Duration, Instant};
 
 use gaze2act_voice::audio::SAMPLE_RATE;
 use gaze2act_voice::mic::Microphone;
@@ -48,12 +48,7 @@ pub enum SourceEvent {
     Fatal(String),
 }
 
-pub fn now_unix_ns() -> u64 {
-    SystemTime::now()
-        .duration_since(UNIX_EPOCH)
-        .map(|d| d.as_nanos() as u64)
-        .unwrap_or(0)
-}
+pub use gaze2act_messages::clock::now_ns as now_unix_ns;
 
 /// Starts the configured source on its own thread.
 pub fn spawn(

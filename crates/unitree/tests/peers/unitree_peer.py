@@ -9,12 +9,18 @@ of crates/unitree/tests/interop.rs.
   CRC with Unitree's CRC code;
 - prints "ready" once its channels exist, then one JSON line when the test's last command
   (reserve[0] == 0xFFFF) arrives or SECONDS pass.
+
+With CYCLONEDDS_URI set (an XML string), it replaces the SDK's own CycloneDDS XML: the SDK hands
+its XML to the domain itself, so CycloneDDS never reads the variable. That is how
+crates/unitree/README.md tells users to get prompt discovery on one host.
 """
 import json
+import os
 import sys
 import threading
 import time
 
+import unitree_sdk2py.core.channel as channel
 from unitree_sdk2py.core.channel import ChannelFactoryInitialize, ChannelPublisher, ChannelSubscriber
 from unitree_sdk2py.idl.default import unitree_hg_msg_dds__LowState_
 from unitree_sdk2py.idl.unitree_hg.msg.dds_ import HandCmd_, LowCmd_, LowState_
@@ -26,6 +32,8 @@ CORRUPT = 0xBAD
 
 
 def main(domain, iface, seconds):
+    if os.environ.get("CYCLONEDDS_URI"):
+        channel.ChannelConfigHasInterface = os.environ["CYCLONEDDS_URI"]
     ChannelFactoryInitialize(domain, iface)
     crc = CRC()
     seen = {"arm_sdk": 0, "crc_ok": 0, "crc_bad": 0, "corrupt_rejected": 0, "corrupt_accepted": 0,

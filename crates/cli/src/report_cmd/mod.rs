@@ -1,13 +1,17 @@
-//! `gaze2act recording report`: what the perception stages did in a recorded session — per
-//! trigger the fixation, the chosen target and (when the recording has ground truth) how well it
-//! matches the scripted object, per slot how the tracker fared — as `summary.md`,
-//! `summary.json` and PNGs a person can look at.
+//! `gaze2act recording report`: what the stages did in a recorded session — per trigger the
+//! fixation, the chosen target and (when the recording has ground truth) whether it is the
+//! gazed object, per slot how the tracker fared, then the policy and robot side
+//! ([`robot`]: chunks produced and accepted, commands the simulated G1 took, how close its
+//! hands came to the target) — as `summary.md`, `summary.json` and PNGs a person can look at,
+//! ending with one summary line of what went right and wrong.
 //!
 //! Reads the topics the demo dataflow records (`configs/demo.yml`): `trigger`, `targets` (from
 //! `grounding`, with its informational metadata `keyword`, `trigger_stamp_ns`, `fixation`,
 //! `ego_seq`, `tie_break`, `reason`), `tracked_targets`, `ego_image`, `prompted_image` and,
 //! when present, `gt_robot_masks` / `gt_ego_masks` (sim-scene ground truth). Missing topics leave
 //! their part of the report out.
+
+mod robot;
 
 use std::collections::{BTreeMap, BTreeSet};
 use std::fmt::Write as _;
@@ -32,6 +36,8 @@ const FRAMES_AFTER: u64 = 3;
 #[command(after_help = "Example:
   gaze2act recording report out/demo-output.mcap --out out/report
 
+  gaze2act recording report out/demo-output.mcap --out out/report --scene configs/sim/scene-default.yml
+
 Writes DIR/summary.md, DIR/summary.json and per trigger i:
   DIR/trigger-<i>-<keyword>-ego.png     the ego frame the fixation was on, the fixation ringed
   DIR/trigger-<i>-<keyword>-robot.png   the prompted robot frame a few frames after the trigger")]
@@ -41,6 +47,10 @@ pub struct ReportArgs {
     /// Output folder (created if missing).
     #[arg(long)]
     pub out: PathBuf,
+    /// The scene script the recording was made from (e.g. configs/sim/scene-default.yml): the
+    /// objects' places, for how close the robot's hands came to them.
+    #[arg(long)]
+    pub scene: Option<PathBuf>,
 }
 
 /// One `targets` message from grounding, with its trigger metadata.
@@ -141,7 +151,7 @@ fn string(params: &MetadataParameters, key: &str) -> Option<String> {
     }
 }
 
-fn uint(params: &MetadataParameters, key: &str) -> Option<u64> {
+pub(crate) fn uint(params: &MetadataParameters, key: &str) -> Option<u64> {
     match params.get(key) {
         Some(Parameter::Integer(i)) => u64::try_from(*i).ok(),
         _ => None,
@@ -159,6 +169,7 @@ struct Session {
     robot_seqs: BTreeSet<u64>,
     gt_robot: BTreeMap<u64, Labels>,
     gt_ego: BTreeMap<u64, Labels>,
+    robot: robot::RobotSide,
     skipped: Vec<String>,
 }
 
@@ -177,6 +188,9 @@ impl Session {
         for m in &messages {
             let (array, params, topic) = (m.array.as_ref(), &m.parameters, m.topic.as_str());
             let outcome: anyhow::Result<()> = (|| {
+                if s.robot.take(m)? {
+                    return Ok(());
+                }
                 match topic {
                     "trigger" => s.triggers.push(Trigger::decode(topic, array, params)?),
                     "targets" => s.grounded.push(Grounded {
@@ -294,7 +308,7 @@ pub fn run(args: ReportArgs) -> anyhow::Result<()> {
     let mut used = Vec::new();
     let mut triggers_json = Vec::new();
     let mut md = String::new();
-    let _ = writeln!(md, "# Perception report: `{}`\n", args.file.display());
+    let _ = writeln!(md, "# Session report: `{}`\n", args.file.display());
     let _ = writeln!(
         md,
         "{} triggers, {} groundings, {} tracked frames, {} prompted frames{}.\n",
@@ -310,26 +324,42 @@ pub fn run(args: ReportArgs) -> anyhow::Result<()> {
     );
     let _ = writeln!(
         md,
-        "| # | keyword | slot | t (s) | fixation (ego px) | on (ego GT) | ego seq | robot seq | status | bbox | score | margin | gazed object (GT) | IoU with it | best-overlapping object | tracked / held / lost | mean tracked IoU |"
+        "| # | keyword | slot | t (s) | on the gazed object? | fixation (ego px) | on (ego GT) | ego seq | robot seq | status | bbox | score | margin | gazed object (GT) | IoU with it | best-overlapping object | tracked / held / lost | mean tracked IoU |"
     );
     let _ = writeln!(
         md,
-        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"
     );
+    // The session's clock: trigger times are shown from its first trigger.
+    let t0 = s.triggers.iter().map(|t| t.stamp_ns).min().unwrap_or(0);
+    let mut outcomes: Vec<robot::TriggerOutcome> = Vec::new();
+    let mut problems: Vec<String> = Vec::new();
     for (i, t) in s.triggers.iter().enumerate() {
         let n = i + 1;
         let Some(gi) = s.grounding_of(t, &mut used) else {
             let _ = writeln!(
                 md,
-                "| {n} | {} | {} | {:.2} | — | — | — | — | **not grounded** (see the grounding node's log) | | | | | | | | |",
+                "| {n} | {} | {} | {:.2} | ✗ | — | — | — | — | **not grounded** (see the grounding node's log) | | | | | | | | |",
                 t.keyword,
                 t.slot,
-                t.stamp_ns as f64 * 1e-9
+                seconds_since(t.stamp_ns, t0)
             );
             triggers_json.push(json!({
                 "index": n, "keyword": t.keyword, "slot": t.slot,
                 "trigger_stamp_s": t.stamp_ns as f64 * 1e-9, "grounded": false,
             }));
+            problems.push(format!(
+                "trigger {n} ({}, slot {}) was not grounded: read the grounding node's log",
+                t.keyword, t.slot
+            ));
+            outcomes.push(robot::TriggerOutcome {
+                index: n,
+                keyword: t.keyword.clone(),
+                slot: t.slot,
+                stamp_ns: t.stamp_ns,
+                gazed: None,
+                chosen: None,
+            });
             continue;
         };
         let g = &s.grounded[gi];
@@ -355,6 +385,40 @@ pub fn run(args: ReportArgs) -> anyhow::Result<()> {
             _ => None,
         };
         let best = gt_frame.and_then(|l| l.best_object(&chosen));
+        let chosen_object = best
+            .as_ref()
+            .filter(|(_, iou)| *iou > 0.0)
+            .map(|(o, _)| o.clone());
+        let on_gazed = gt_object
+            .as_ref()
+            .zip(gt_frame)
+            .map(|(gazed, _)| chosen_object.as_ref() == Some(gazed));
+        if on_gazed == Some(false) {
+            let confidently = if target.status == TargetStatus::Ambiguous {
+                "flagged ambiguous"
+            } else {
+                "not flagged ambiguous"
+            };
+            problems.push(format!(
+                "trigger {n} ({}, slot {}): the wearer looked at {}, grounding chose {} (IoU {} \
+                 with the gazed one; score {:.2}, margin {:.2}, {confidently})",
+                t.keyword,
+                t.slot,
+                gt_object.as_deref().unwrap_or("?"),
+                chosen_object.as_deref().unwrap_or("no object"),
+                iou.map_or("—".to_owned(), f3),
+                target.score,
+                target.margin,
+            ));
+        }
+        outcomes.push(robot::TriggerOutcome {
+            index: n,
+            keyword: t.keyword.clone(),
+            slot: t.slot,
+            stamp_ns: t.stamp_ns,
+            gazed: gt_object.clone(),
+            chosen: chosen_object.clone(),
+        });
         // Tracking of this grounding: the frames after it until the slot's next grounding.
         let start = robot_seq.unwrap_or(0);
         let end = s.grounded[gi + 1..]
@@ -410,10 +474,15 @@ pub fn run(args: ReportArgs) -> anyhow::Result<()> {
         let fmt_opt = |v: Option<f32>| v.map_or("—".to_owned(), f3);
         let _ = writeln!(
             md,
-            "| {n} | {} | {} | {:.2} | {} | {} | {} | {} | {}{} | [{}, {}, {}, {}] | {} | {} | {} | {} | {} | {} / {} / {} | {} |",
+            "| {n} | {} | {} | {:.2} | {} | {} | {} | {} | {} | {}{} | [{}, {}, {}, {}] | {} | {} | {} | {} | {} | {} / {} / {} | {} |",
             t.keyword,
             t.slot,
-            t.stamp_ns as f64 * 1e-9,
+            seconds_since(t.stamp_ns, t0),
+            match on_gazed {
+                Some(true) => "✓",
+                Some(false) => "✗",
+                None => "—",
+            },
             g.fixation
                 .map_or("—".to_owned(), |(u, v)| format!("({u:.1}, {v:.1})")),
             fixated.as_deref().unwrap_or("—"),
@@ -444,6 +513,8 @@ pub fn run(args: ReportArgs) -> anyhow::Result<()> {
             "slot": t.slot,
             "trigger_stamp_s": t.stamp_ns as f64 * 1e-9,
             "grounded": true,
+            "on_gazed_object": on_gazed,
+            "chosen_object": chosen_object,
             "fixation": g.fixation.map(|(u, v)| [u, v]),
             "fixation_on_gt_label": fixated,
             "ego_seq": g.ego_seq,
@@ -493,7 +564,7 @@ pub fn run(args: ReportArgs) -> anyhow::Result<()> {
     });
     let _ = writeln!(
         md,
-        "\nGT columns: the ground-truth label under the fixation in the ego frame; the object the \
+        "\nt: seconds after the first trigger. GT columns: the ground-truth label under the fixation in the ego frame; the object the \
          scene script has the wearer look at on that frame, its ground-truth mask in the grounded robot frame, and the object the chosen mask \
          overlaps most. Tracking columns count the frames after each grounding until the slot's \
          next one.\n"
@@ -527,6 +598,40 @@ pub fn run(args: ReportArgs) -> anyhow::Result<()> {
         coverage["with_tracked_targets"],
         coverage["with_prompted_image"]
     );
+    // The policy and robot side, then what went wrong, then one line for it all.
+    let places = match &args.scene {
+        Some(path) => Some(robot::Places::load(path)?),
+        None => None,
+    };
+    let robot = robot::section(&s.robot, &outcomes, places.as_ref());
+    if !s.robot.is_empty() {
+        let _ = writeln!(md, "\n{}", robot.markdown);
+        problems.extend(robot.problems.iter().cloned());
+    }
+    let with_gt: Vec<&robot::TriggerOutcome> =
+        outcomes.iter().filter(|o| o.gazed.is_some()).collect();
+    let mut line: Vec<String> = Vec::new();
+    if with_gt.is_empty() {
+        line.push(format!("{} triggers (no ground truth)", s.triggers.len()));
+    } else {
+        line.push(format!(
+            "{}/{} triggers on the gazed object",
+            with_gt.iter().filter(|o| o.chosen == o.gazed).count(),
+            with_gt.len()
+        ));
+    }
+    if !s.robot.is_empty() {
+        line.extend(robot.summary.iter().cloned());
+    }
+    let summary_line = line.join("; ");
+    let _ = writeln!(md, "\n## What went wrong\n");
+    if problems.is_empty() {
+        let _ = writeln!(md, "Nothing the report can check.");
+    }
+    for p in &problems {
+        let _ = writeln!(md, "- {p}");
+    }
+    let _ = writeln!(md, "\n**Summary:** {summary_line}.");
     if !s.skipped.is_empty() {
         let _ = writeln!(md, "\n## Messages that did not decode\n");
         for line in &s.skipped {
@@ -540,6 +645,9 @@ pub fn run(args: ReportArgs) -> anyhow::Result<()> {
         "tracked_frames": s.tracked.len(),
         "prompted_frames": s.prompted.len(),
         "coverage": coverage,
+        "policy_and_robot": (!s.robot.is_empty()).then_some(&robot.json),
+        "problems": problems,
+        "summary": summary_line,
         "undecodable": s.skipped,
     });
     let md_path = args.out.join("summary.md");
@@ -554,5 +662,11 @@ pub fn run(args: ReportArgs) -> anyhow::Result<()> {
         json_path.display(),
         args.out.display()
     );
+    println!("\nsummary: {summary_line}");
     Ok(())
+}
+
+/// Seconds of `stamp_ns` after `t0_ns` (0 before it).
+fn seconds_since(stamp_ns: u64, t0_ns: u64) -> f64 {
+    stamp_ns.saturating_sub(t0_ns) as f64 * 1e-9
 }
