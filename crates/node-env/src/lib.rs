@@ -13,8 +13,10 @@ use anyhow::{Context, bail};
 
 /// The log filter unless `RUST_LOG` says otherwise: our crates at `info`, the transports under
 /// them (rustdds, zenoh and its crates, whose targets all start with these names) only at
-/// `error`, because they warn about routine discovery, scouting and shutdown events.
-pub const DEFAULT_LOG_FILTER: &str = "info,rustdds=error,zenoh=error";
+/// `error`, because they warn about routine discovery, scouting and shutdown events; likewise
+/// dora's node API, which warns of every output's first sends as a "dora-rs/dora#2742
+/// diagnostic".
+pub const DEFAULT_LOG_FILTER: &str = "info,rustdds=error,zenoh=error,dora_node_api::node=error";
 
 /// Logs to stderr (dora captures it per node), filtered by `RUST_LOG`, else
 /// [`DEFAULT_LOG_FILTER`].

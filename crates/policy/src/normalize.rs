@@ -58,13 +58,15 @@ impl JointRange {
         }
     }
 
-    /// The inverse of [`JointRange::normalise`], in place.
+    /// The inverse of [`JointRange::normalise`], in place, bounded to the range: a sampled
+    /// chunk that overshoots [-1, 1] (flow-matching samples can) is held to what the
+    /// demonstrations did, rather than driven past it (a Dex3 joint at rest sits on its limit).
     pub fn denormalise(&self, values: &mut [f32]) {
         for (i, v) in values.iter_mut().enumerate() {
             let j = i % self.min.len();
             let span = self.max[j] - self.min[j];
             *v = if span > MIN_SPAN {
-                (*v + 1.0) / 2.0 * span + self.min[j]
+                (v.clamp(-1.0, 1.0) + 1.0) / 2.0 * span + self.min[j]
             } else {
                 self.min[j]
             };
@@ -126,5 +128,16 @@ mod tests {
         r.denormalise(&mut v);
         assert_eq!(v, vec![1.0, 0.5, 3.0, 0.5]);
         assert!(r.check("state", 3).is_err());
+    }
+
+    #[test]
+    fn overshooting_actions_are_held_to_the_demonstrated_range() {
+        let r = JointRange {
+            min: vec![0.0],
+            max: vec![0.9],
+        };
+        let mut v = vec![-1.6, 1.4, 0.0];
+        r.denormalise(&mut v);
+        assert_eq!(v, vec![0.0, 0.9, 0.45]);
     }
 }
