@@ -65,7 +65,11 @@ fn dora_run_file(file: &Path, stop_after: Duration) -> Result<(Duration, String)
         String::from_utf8_lossy(&output.stderr)
     );
     if !output.status.success() {
-        bail!("dora run {} failed ({}):\n{log}", file.display(), output.status);
+        bail!(
+            "dora run {} failed ({}):\n{log}",
+            file.display(),
+            output.status
+        );
     }
     Ok((start.elapsed(), log))
 }
@@ -74,7 +78,11 @@ fn read(path: &Path) -> Result<BTreeMap<String, Vec<RecordedMessage>>> {
     let (messages, damage) = RecordingReader::open(path)
         .with_context(|| format!("opening {}", path.display()))?
         .read_all()?;
-    ensure!(damage.is_none(), "{} is damaged: {damage:?}", path.display());
+    ensure!(
+        damage.is_none(),
+        "{} is damaged: {damage:?}",
+        path.display()
+    );
     let mut by_topic: BTreeMap<String, Vec<RecordedMessage>> = BTreeMap::new();
     for m in messages {
         by_topic.entry(m.topic.clone()).or_default().push(m);
@@ -114,7 +122,10 @@ fn check_chain(topics: &BTreeMap<String, Vec<RecordedMessage>>, log: &str) -> Re
     .collect();
     eprintln!("messages per topic: {counts:?}");
     for (topic, n) in &counts {
-        ensure!(*n > 0, "no `{topic}` at all: that stage produced nothing\n{log}");
+        ensure!(
+            *n > 0,
+            "no `{topic}` at all: that stage produced nothing\n{log}"
+        );
     }
     // Grounding answered the triggers with real targets.
     let grounded = topics["targets"]
@@ -139,7 +150,11 @@ fn check_chain(topics: &BTreeMap<String, Vec<RecordedMessage>>, log: &str) -> Re
             .find_map(|m| m.parameters.get("last_rejection").cloned())
     );
     let sim = &topics["sim_robot_state"];
-    let arm_sdk = sim.iter().filter_map(|m| int(m, "arm_sdk_ok")).max().unwrap_or(0);
+    let arm_sdk = sim
+        .iter()
+        .filter_map(|m| int(m, "arm_sdk_ok"))
+        .max()
+        .unwrap_or(0);
     ensure!(arm_sdk > 0, "g1-sim received no rt/arm_sdk command");
     // The arm moved: the right or left hand travelled more than 2 cm.
     let (first, moved) = (sim.first().context("sim states")?, 0.02);
@@ -163,7 +178,12 @@ fn check_chain(topics: &BTreeMap<String, Vec<RecordedMessage>>, log: &str) -> Re
     );
     // One clock: every frame, chunk and state of the session is on the host's UNIX time.
     let now = gaze2act_messages::clock::now_ns();
-    for topic in ["prompted_image", "action_chunk", "robot_state", "sim_robot_state"] {
+    for topic in [
+        "prompted_image",
+        "action_chunk",
+        "robot_state",
+        "sim_robot_state",
+    ] {
         for m in &topics[topic] {
             let stamp = int(m, "stamp_ns").context("stamp_ns")? as u64;
             ensure!(
@@ -178,7 +198,10 @@ fn check_chain(topics: &BTreeMap<String, Vec<RecordedMessage>>, log: &str) -> Re
 /// The summary line of `gaze2act recording report` on the run's recording.
 fn report(recording: &Path, out: &Path, scene: Option<&Path>) -> Result<String> {
     let mut cmd = Command::new(binary("gaze2act")?);
-    cmd.args(["recording", "report"]).arg(recording).arg("--out").arg(out);
+    cmd.args(["recording", "report"])
+        .arg(recording)
+        .arg("--out")
+        .arg(out);
     if let Some(scene) = scene {
         cmd.arg("--scene").arg(scene);
     }
@@ -221,7 +244,10 @@ fn the_demo_moves_the_simulated_robot_and_ends_by_itself() -> Result<()> {
         Some(&repo_root().join("configs/sim/scene-default.yml")),
     )?;
     eprintln!("summary: {summary}");
-    ensure!(summary.contains("triggers on the gazed object"), "{summary}");
+    ensure!(
+        summary.contains("triggers on the gazed object"),
+        "{summary}"
+    );
     ensure!(summary.contains("chunks ("), "{summary}");
     ensure!(summary.contains("hand came within"), "{summary}");
     Ok(())

@@ -51,24 +51,68 @@ mod tests {
 
     #[test]
     fn negative_gaze_angles_and_numbers_parse_as_values() {
-        parses(&["aria", "project", "--calib", "c.json", "--gaze", "-0.39,0.19,0.3"])
-            .expect("aria --gaze");
-        parses(&["aria", "project", "--calib", "c.json", "--gaze", "0.1,-0.2,"])
-            .expect("aria --gaze, unknown depth");
-        parses(&["aria", "project", "--calib", "c.json", "--gaze=0.1,0.2,1", "--default-depth", "-1"])
-            .expect("negative number option");
-        parses(&["ground", "--ego", "e.png", "--gaze", "-5,3", "--robot", "r.png", "--out-json", "o.json"])
-            .expect("ground --gaze");
-        parses(&["render", "--image", "r.png", "--mask", "m.png", "--point", "-1,2", "--out", "p.png"])
-            .expect("render --point");
+        parses(&[
+            "aria",
+            "project",
+            "--calib",
+            "c.json",
+            "--gaze",
+            "-0.39,0.19,0.3",
+        ])
+        .expect("aria --gaze");
+        parses(&[
+            "aria",
+            "project",
+            "--calib",
+            "c.json",
+            "--gaze",
+            "0.1,-0.2,",
+        ])
+        .expect("aria --gaze, unknown depth");
+        parses(&[
+            "aria",
+            "project",
+            "--calib",
+            "c.json",
+            "--gaze=0.1,0.2,1",
+            "--default-depth",
+            "-1",
+        ])
+        .expect("negative number option");
+        parses(&[
+            "ground",
+            "--ego",
+            "e.png",
+            "--gaze",
+            "-5,3",
+            "--robot",
+            "r.png",
+            "--out-json",
+            "o.json",
+        ])
+        .expect("ground --gaze");
+        parses(&[
+            "render", "--image", "r.png", "--mask", "m.png", "--point", "-1,2", "--out", "p.png",
+        ])
+        .expect("render --point");
         parses(&["g1", "play", "chunks.json", "--rate", "-5"]).expect("g1 play --rate");
-        parses(&["voice", "detect", "--audio", "a.wav", "--keyword", "go", "--debounce", "-0.5"])
-            .expect("voice --debounce");
+        parses(&[
+            "voice",
+            "detect",
+            "--audio",
+            "a.wav",
+            "--keyword",
+            "go",
+            "--debounce",
+            "-0.5",
+        ])
+        .expect("voice --debounce");
     }
 
     #[test]
     fn unknown_flags_are_still_errors() {
-        let err = parses(&["aria", "project", "--calib", "c.json", "--bogus"]).expect_err("unknown");
+        let err =
+            parses(&["aria", "project", "--calib", "c.json", "--bogus"]).expect_err("unknown");
         assert!(err.contains("--bogus"), "{err}");
     }
 
@@ -83,7 +127,9 @@ mod tests {
                 let tuple = arg
                     .get_value_names()
                     .is_some_and(|n| n.iter().any(|n| n.contains(',')));
-                if !arg.is_allow_negative_numbers_set() || (tuple && !arg.is_allow_hyphen_values_set()) {
+                if !arg.is_allow_negative_numbers_set()
+                    || (tuple && !arg.is_allow_hyphen_values_set())
+                {
                     bad.push(format!("{path} --{}", arg.get_id()));
                 }
             }
@@ -96,7 +142,13 @@ mod tests {
         assert!(bad.is_empty(), "options refusing signed values: {bad:?}");
         // And the raw derive, without the rule, would refuse the gaze tuple.
         let raw = Cli::command().try_get_matches_from([
-            "gaze2act", "aria", "project", "--calib", "c.json", "--gaze", "-0.39,0.19,0.3",
+            "gaze2act",
+            "aria",
+            "project",
+            "--calib",
+            "c.json",
+            "--gaze",
+            "-0.39,0.19,0.3",
         ]);
         assert!(raw.is_err());
     }

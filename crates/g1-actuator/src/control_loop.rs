@@ -27,7 +27,9 @@ pub enum Update {
     State(RobotState),
     Event(ControlEvent),
     /// The controller took a chunk (stamped `stamp_ns`): it is tracked from now on.
-    Accepted { stamp_ns: u64 },
+    Accepted {
+        stamp_ns: u64,
+    },
     /// A chunk the controller refused, and why (the previous target is held).
     Rejected(ChunkRejected),
     /// The command a dry run would have sent, at about 2 Hz (every tick at `debug` level).

@@ -96,7 +96,7 @@ fn ramps_in_tracks_and_ramps_out_on_the_robots_arm_sdk() {
         weights[0]
     );
     assert!(
-        weights.iter().any(|&w| w == 1.0),
+        weights.contains(&1.0),
         "the weight never reached 1"
     );
     assert_eq!(

@@ -53,7 +53,10 @@ impl Throttle {
     pub fn ready(&mut self) -> Option<u64> {
         self.held += 1;
         let now = std::time::Instant::now();
-        if self.last.is_some_and(|t| now.duration_since(t) < self.every) {
+        if self
+            .last
+            .is_some_and(|t| now.duration_since(t) < self.every)
+        {
             return None;
         }
         self.last = Some(now);

@@ -147,9 +147,10 @@ pub fn run(
                         None => tracing::warn!("instruction dropped: expected one UTF-8 string"),
                     },
                     TICK => {
-                        let (Some(f), Some(s)) =
-                            (&frame, frame.as_ref().and_then(|f| states.nearest(f.stamp_ns)))
-                        else {
+                        let (Some(f), Some(s)) = (
+                            &frame,
+                            frame.as_ref().and_then(|f| states.nearest(f.stamp_ns)),
+                        ) else {
                             skipped += 1;
                             if let Some(ticks) = waiting_log.ready() {
                                 tracing::info!(

@@ -77,10 +77,10 @@ impl StampMap {
                 continue;
             }
             first_log_ns.get_or_insert(msg.log_time_ns);
-            if let Some(Parameter::Integer(stamp)) = msg.parameters.get(STAMP_KEY) {
-                if let Ok(stamp) = u64::try_from(*stamp) {
-                    pairs.push((stamp, msg.log_time_ns));
-                }
+            if let Some(Parameter::Integer(stamp)) = msg.parameters.get(STAMP_KEY)
+                && let Ok(stamp) = u64::try_from(*stamp)
+            {
+                pairs.push((stamp, msg.log_time_ns));
             }
         }
         Ok(Self::from_pairs(pairs, first_log_ns.unwrap_or(0)))
@@ -153,18 +153,15 @@ impl<'a> Restamper<'a> {
     /// struct payload (the per-slot stamps of `targets`). Other values are left as they are.
     pub fn apply(&self, parameters: &mut MetadataParameters, array: ArrayRef) -> ArrayRef {
         if let Some(Parameter::Integer(recorded)) = parameters.get(STAMP_KEY).cloned() {
-            parameters.insert(
-                RECORDED_STAMP_KEY.to_owned(),
-                Parameter::Integer(recorded),
-            );
+            parameters.insert(RECORDED_STAMP_KEY.to_owned(), Parameter::Integer(recorded));
         }
         for (key, value) in parameters.iter_mut() {
             let is_stamp = key == STAMP_KEY
                 || (key.ends_with(STAMP_SUFFIX) && key.as_str() != RECORDED_STAMP_KEY);
-            if let (true, Parameter::Integer(v)) = (is_stamp, value) {
-                if let Ok(recorded) = u64::try_from(*v) {
-                    *v = i64::try_from(self.stamp(recorded)).unwrap_or(i64::MAX);
-                }
+            if let (true, Parameter::Integer(v)) = (is_stamp, value)
+                && let Ok(recorded) = u64::try_from(*v)
+            {
+                *v = i64::try_from(self.stamp(recorded)).unwrap_or(i64::MAX);
             }
         }
         self.restamp_struct_column(array)
@@ -221,7 +218,11 @@ mod tests {
         let map = slow_sim();
         let live = Restamper::new(&map, 0, 1.0);
         // A trigger at 250 ms (between the frames at 200 and 300 ms) stays between them.
-        let (a, t, b) = (live.stamp(200 * MS), live.stamp(250 * MS), live.stamp(300 * MS));
+        let (a, t, b) = (
+            live.stamp(200 * MS),
+            live.stamp(250 * MS),
+            live.stamp(300 * MS),
+        );
         assert!(a < t && t < b, "{a} {t} {b}");
         assert_eq!(live.stamp(200 * MS), a);
         // Before the first and after the last: the recorded spacing.

@@ -3,7 +3,7 @@
 
 use anyhow::Context as _;
 use gaze2act_messages::clock::SIM_TIME_KEY;
-use gaze2act_messages::{Encoded, EncodeError, JointLayout, Message as _, Parameter, RobotState};
+use gaze2act_messages::{EncodeError, Encoded, JointLayout, Message as _, Parameter, RobotState};
 use gaze2act_sim::{G1_JOINT_NAMES, G1_MOTORS, G1Physics, SimError};
 use gaze2act_unitree::hg::{HandCmd, HandState, ImuState, LowCmd, LowState, MotorState};
 

@@ -375,10 +375,10 @@ pub fn section(side: &RobotSide, triggers: &[TriggerOutcome], places: Option<&Pl
                     "to_chosen": to_chosen.as_ref().map(Reach::json),
                 }));
                 // The summary speaks of the session's last slot-0 trigger.
-                if k + 1 == slot0.len() {
-                    if let Some(r) = to_chosen.as_ref().or(to_gazed.as_ref()) {
-                        summary.push(r.describe());
-                    }
+                if k + 1 == slot0.len()
+                    && let Some(r) = to_chosen.as_ref().or(to_gazed.as_ref())
+                {
+                    summary.push(r.describe());
                 }
             }
         }
@@ -453,7 +453,10 @@ mod tests {
         let s = section(&side, &[trigger], Some(&places()));
         assert!(s.problems.is_empty(), "{:?}", s.problems);
         let last = s.summary.last().expect("a reach");
-        assert!(last.contains("right hand came within 5 cm of cup_b (from 40 cm)"), "{last}");
+        assert!(
+            last.contains("right hand came within 5 cm of cup_b (from 40 cm)"),
+            "{last}"
+        );
         assert!(s.summary[1].contains("100 arm commands"));
     }
 
