@@ -51,62 +51,20 @@ mod tests {
 
     #[test]
     fn negative_gaze_angles_and_numbers_parse_as_values() {
-        parses(&[
-            "aria",
-            "project",
-            "--calib",
-            "c.json",
-            "--gaze",
-            "-0.39,0.19,0.3",
-        ])
-        .expect("aria --gaze");
-        parses(&[
-            "aria",
-            "project",
-            "--calib",
-            "c.json",
-            "--gaze",
-            "0.1,-0.2,",
-        ])
-        .expect("aria --gaze, unknown depth");
-        parses(&[
-            "aria",
-            "project",
-            "--calib",
-            "c.json",
-            "--gaze=0.1,0.2,1",
-            "--default-depth",
-            "-1",
-        ])
-        .expect("negative number option");
-        parses(&[
-            "ground",
-            "--ego",
-            "e.png",
-            "--gaze",
-            "-5,3",
-            "--robot",
-            "r.png",
-            "--out-json",
-            "o.json",
-        ])
-        .expect("ground --gaze");
-        parses(&[
-            "render", "--image", "r.png", "--mask", "m.png", "--point", "-1,2", "--out", "p.png",
-        ])
-        .expect("render --point");
-        parses(&["g1", "play", "chunks.json", "--rate", "-5"]).expect("g1 play --rate");
-        parses(&[
-            "voice",
-            "detect",
-            "--audio",
-            "a.wav",
-            "--keyword",
-            "go",
-            "--debounce",
-            "-0.5",
-        ])
-        .expect("voice --debounce");
+        for line in [
+            "aria project --calib c.json --gaze -0.39,0.19,0.3",
+            "aria project --calib c.json --gaze 0.1,-0.2,",
+            "aria project --calib c.json --gaze=0.1,0.2,1 --default-depth -1",
+            "ground --ego e.png --gaze -5,3 --robot r.png --out-json o.json",
+            "render --image r.png --mask m.png --point -1,2 --out p.png",
+            "g1 play chunks.json --rate -5",
+            "voice detect --audio a.wav --keyword go --debounce -0.5",
+        ] {
+            let args: Vec<&str> = line.split_whitespace().collect();
+            if let Err(e) = parses(&args) {
+                panic!("`gaze2act {line}`: {e}");
+            }
+        }
     }
 
     #[test]

@@ -95,10 +95,7 @@ fn ramps_in_tracks_and_ramps_out_on_the_robots_arm_sdk() {
         "the weight must start near 0: {}",
         weights[0]
     );
-    assert!(
-        weights.contains(&1.0),
-        "the weight never reached 1"
-    );
+    assert!(weights.contains(&1.0), "the weight never reached 1");
     assert_eq!(
         *weights.last().expect("commands"),
         0.0,
