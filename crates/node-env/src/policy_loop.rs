@@ -300,3 +300,45 @@ fn clock_mismatch(frame: &Image, state: &RobotState) -> String {
         describe_stamp(state.stamp_ns, now),
     )
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use gaze2act_messages::JointLayout;
+
+    fn state(stamp_ns: u64) -> RobotState {
+        RobotState {
+            layout: JointLayout::g1_arms_and_hands(),
+            positions: vec![0.0; 28],
+            velocities: vec![0.0; 28],
+            stamp_ns,
+        }
+    }
+
+    #[test]
+    fn a_frame_pairs_with_the_state_stamped_nearest_to_it() {
+        let mut h = StateHistory::default();
+        assert!(h.nearest(5).is_none());
+        for ms in [0u64, 20, 40, 60] {
+            h.push(state(ms * 1_000_000));
+        }
+        // A frame stamped at 25 ms that spent 40 ms in perception: the state of 20 ms, not 60.
+        assert_eq!(h.nearest(25_000_000).map(|s| s.stamp_ns), Some(20_000_000));
+        // Older than the span: forgotten.
+        h.push(state(StateHistory::SPAN_NS + 50_000_000));
+        assert_eq!(h.states.front().map(|s| s.stamp_ns), Some(60_000_000));
+    }
+
+    #[test]
+    fn the_clock_error_names_both_clocks_and_the_fix() {
+        let now = now_ns();
+        let frame = Image::from_rgb8(2, 1, vec![0; 6], "robot_camera", 4_200_000_000, 42);
+        let text = clock_mismatch(&frame, &state(now));
+        assert!(text.contains("4.2 s: not UNIX time"), "{text}");
+        assert!(text.contains("behind this host's clock"), "{text}");
+        assert!(
+            text.contains("RESTAMP: live") && text.contains("seq 42"),
+            "{text}"
+        );
+    }
+}
