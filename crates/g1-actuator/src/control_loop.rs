@@ -81,7 +81,7 @@ pub fn run(
     let mut stopping = false;
     let mut next_state = Duration::ZERO;
     let mut next_dry_log = Duration::ZERO;
-    let mut last_logged: [Option<Instant>; 3] = [None; 3];
+    let mut last_logged: [Option<Instant>; 4] = [None; 4];
     let mut throttled = |kind: usize, message: &dyn Fn() -> String| {
         let now = Instant::now();
         if last_logged[kind].is_none_or(|t| now - t >= LOG_EVERY) {
@@ -155,10 +155,13 @@ pub fn run(
 
         let tick = controller.tick(now);
         for event in &tick.events {
-            if event.is_warning() {
-                tracing::warn!("{event}");
-            } else {
-                tracing::info!("{event}");
+            match event {
+                // Chunks slower than `hold_after_ms` (a replay at the recording's pace) flap
+                // between holding and resuming: said at most every LOG_EVERY.
+                ControlEvent::Holding { .. } => throttled(3, &|| event.to_string()),
+                ControlEvent::Resumed => tracing::debug!("{event}"),
+                _ if event.is_warning() => tracing::warn!("{event}"),
+                _ => tracing::info!("{event}"),
             }
             on_update(Update::Event(*event));
         }
