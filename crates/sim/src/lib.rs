@@ -63,5 +63,5 @@ pub use head::HeadPose;
 pub use labels::{BACKGROUND, LabelImage, LabelTable, label_colour};
 pub use objects::ObjectKind;
 pub use render::RgbImage;
-pub use robot::G1_PREFIX;
+pub use robot::{G1_FILE_PELVIS_Z, G1_PREFIX};
 pub use scene::SimScene;

@@ -20,7 +20,7 @@ pub const G1_PREFIX: &str = "g1/";
 
 /// Height of the pelvis above the G1's root frame in Unitree's file (`<body name="pelvis"
 /// pos="0 0 0.793">`); the mount body is placed this much lower than `robot.pelvis_pos`.
-pub(crate) const G1_FILE_PELVIS_Z: f64 = 0.793;
+pub const G1_FILE_PELVIS_Z: f64 = 0.793;
 
 /// The prepared G1 copy.
 #[derive(Debug, Clone)]

@@ -13,7 +13,7 @@ use std::path::Path;
 use anyhow::Context as _;
 use gaze2act_messages::{ActionChunk, Message as _, MetadataParameters, Parameter, RobotState};
 use gaze2act_recording::RecordedMessage;
-use gaze2act_sim::SceneConfig;
+use gaze2act_sim::{G1_FILE_PELVIS_Z, SceneConfig};
 use serde_json::{Value, json};
 
 use super::uint;
@@ -22,9 +22,6 @@ use super::uint;
 pub const ACTION_CHUNK: &str = "action_chunk";
 pub const ACTUATOR_STATE: &str = "robot_state";
 pub const SIM_STATE: &str = "sim_robot_state";
-
-/// Height of the pelvis in Unitree's G1 file, where g1-sim welds it (its world frame).
-const G1_FILE_PELVIS_Z: f64 = 0.793;
 
 /// One `sim_robot_state` sample.
 #[derive(Debug, Clone)]
