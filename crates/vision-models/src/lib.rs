@@ -1,0 +1,23 @@
+//! Pretrained vision models for gaze2act, native in libtorch (see `docs/ARCHITECTURE.md`,
+//! "Vision models"). No dora, no Python at run time.
+//!
+//! One file per model, after candle-transformers: a serde config mirroring the checkpoint's, a
+//! struct tree equal to the checkpoint's key tree (`Model::new(vs / "prefix", &config)`), shapes
+//! checked at the top of `forward`, `Result` rather than panics.
+//!
+//! - [`xfeat`]: XFeat keypoints and dense 64-d descriptors;
+//! - [`lightglue`]: LightGlue, which also serves as XFeat's LighterGlue (a smaller config);
+//!
+//! Weights: [`weights::Checkpoint`] (safetensors, strict loading).
+
+pub mod aliked;
+pub mod device;
+pub mod dinov3;
+pub mod error;
+pub mod image;
+pub mod lightglue;
+pub mod weights;
+pub mod xfeat;
+
+pub use device::DeviceChoice;
+pub use error::{Result, VisionError};
