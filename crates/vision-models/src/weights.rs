@@ -52,11 +52,12 @@ impl Checkpoint {
                 hint: hint.to_string(),
             });
         }
-        let tensors = Tensor::read_safetensors(&path).map_err(|e| VisionError::WeightsMismatch {
-            model,
-            path: path.clone(),
-            detail: format!("not a readable safetensors file ({e})"),
-        })?;
+        let tensors =
+            Tensor::read_safetensors(&path).map_err(|e| VisionError::WeightsMismatch {
+                model,
+                path: path.clone(),
+                detail: format!("not a readable safetensors file ({e})"),
+            })?;
         Ok(Checkpoint {
             path,
             tensors: tensors.into_iter().collect(),
@@ -80,9 +81,11 @@ impl Checkpoint {
             for (name, var) in &variables {
                 match self.tensors.get(name) {
                     None => missing.push(name.clone()),
-                    Some(t) if t.size() != var.size() => {
-                        wrong_shape.push(format!("{name}: file {:?}, model {:?}", t.size(), var.size()))
-                    }
+                    Some(t) if t.size() != var.size() => wrong_shape.push(format!(
+                        "{name}: file {:?}, model {:?}",
+                        t.size(),
+                        var.size()
+                    )),
                     Some(t) => var
                         .shallow_clone()
                         .copy_(&t.to_kind(var.kind()).to_device(var.device())),
@@ -100,7 +103,11 @@ impl Checkpoint {
                 if !detail.is_empty() {
                     detail += "; ";
                 }
-                detail += &format!("{} shapes differ ({})", wrong_shape.len(), preview(&wrong_shape));
+                detail += &format!(
+                    "{} shapes differ ({})",
+                    wrong_shape.len(),
+                    preview(&wrong_shape)
+                );
             }
             return Err(VisionError::WeightsMismatch {
                 model,

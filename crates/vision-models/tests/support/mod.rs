@@ -22,7 +22,9 @@ pub fn deps() -> PathBuf {
 /// Runs `tests/reference/<script>` with the reference packages and PyTorch on the path, offline.
 /// Panics with the script's stderr when it fails.
 pub fn run_reference(script: &str, args: &[&str]) {
-    let script_path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/reference").join(script);
+    let script_path = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/reference")
+        .join(script);
     let deps = deps();
     let python_path = format!(
         "{}:{}",
@@ -68,9 +70,16 @@ pub fn real_images() -> Vec<PathBuf> {
         found.push(middlebury.join(name));
     }
     for path in &found {
-        assert!(path.is_file(), "{} is missing: run scripts/setup.sh", path.display());
+        assert!(
+            path.is_file(),
+            "{} is missing: run scripts/setup.sh",
+            path.display()
+        );
     }
-    assert!(found.len() >= 4, "expected the Aria frames and the Middlebury pair, found {found:?}");
+    assert!(
+        found.len() >= 4,
+        "expected the Aria frames and the Middlebury pair, found {found:?}"
+    );
     found
 }
 
