@@ -97,6 +97,7 @@ fn targets(i: u64) -> Result<Targets> {
         }],
         stamp_ns: stamp(i),
         frame_seq: Some(i),
+        trigger_stamp_ns: None,
     })
 }
 

@@ -163,6 +163,7 @@ fn write_session(path: &Path) -> Result<()> {
             }],
             stamp_ns: t,
             frame_seq: Some(i),
+            trigger_stamp_ns: None,
         };
         put("targets", 2, targets.encode()?)?;
         let frame = Image::jpeg_from_rgb8(W, H, &rgb, 90, "robot_camera", t, i)?;

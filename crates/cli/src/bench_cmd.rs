@@ -58,6 +58,12 @@ enum Bench {
     ///
     /// Example: gaze2act bench g1-stream --rate 500 --seconds 10
     G1Stream(crate::bench_g1::G1StreamBenchArgs),
+    /// Median time per image of each vision model (XFeat, LighterGlue, …) on a real photograph,
+    /// at 1 and 2 CPU threads and on CUDA when libtorch sees a GPU; one JSON line per model,
+    /// device and thread count (`{"stage":"xfeat/cpu/2t",..}`), the machine on stderr.
+    ///
+    /// Example: gaze2act bench models --size 640x480 --threads 1,2 --iters 10
+    Models(crate::bench_models::ModelsBenchArgs),
 }
 
 pub fn run(args: BenchArgs) -> Result<()> {
@@ -67,6 +73,7 @@ pub fn run(args: BenchArgs) -> Result<()> {
         Bench::Ground(args) => crate::bench_ground::run(args),
         Bench::Policy(args) => crate::bench_policy::run(args),
         Bench::G1Stream(args) => crate::bench_g1::run(args),
+        Bench::Models(args) => crate::bench_models::run(args),
         Bench::Replay {
             frames,
             width,

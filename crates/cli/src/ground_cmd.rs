@@ -223,6 +223,15 @@ fn write_outcome(
             "reason": g.reason,
             "tie_break": g.tie_break.describe(),
             "candidates": g.candidates,
+            "correspondence": g.correspondence.as_ref().map(|c| json!({
+                "rotation_deg": c.rotation_deg,
+                "matches": c.matches,
+                "inliers": c.inliers,
+                "reliable": c.reliable,
+                "transferred": c.transferred.map(|p| [p.u, p.v]),
+                "local_matches": c.local_matches,
+                "support": c.support,
+            })),
         }),
         Err(e) => json!({ "error": format!("{e:#}") }),
     };

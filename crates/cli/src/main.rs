@@ -20,6 +20,7 @@ mod aria_cmd;
 mod bench_cmd;
 mod bench_g1;
 mod bench_ground;
+mod bench_models;
 mod bench_policy;
 mod bench_render;
 mod bench_timing;

@@ -80,6 +80,10 @@ pub struct Targets {
     pub stamp_ns: u64,
     /// `seq` of that robot frame, when known.
     pub frame_seq: Option<u64>,
+    /// `stamp_ns` of the trigger this message answers: set by grounding on every answer,
+    /// grounded or not (an empty answer gives up on that trigger), so that a stage holding
+    /// frames for a trigger knows when its answer came. `None` on tracked frames.
+    pub trigger_stamp_ns: Option<u64>,
 }
 
 impl Targets {
@@ -202,6 +206,9 @@ impl Message for Targets {
         if let Some(seq) = self.frame_seq {
             params = params.u64("frame_seq", seq);
         }
+        if let Some(stamp) = self.trigger_stamp_ns {
+            params = params.u64("trigger_stamp_ns", stamp);
+        }
         let array: ArrayRef = Arc::new(StructArray::from(columns(&self.targets)));
         Ok(Encoded {
             array,
@@ -291,6 +298,7 @@ impl Message for Targets {
             targets,
             stamp_ns: f.u64("stamp_ns")?,
             frame_seq: f.opt_u64("frame_seq")?,
+            trigger_stamp_ns: f.opt_u64("trigger_stamp_ns")?,
         })
     }
 }

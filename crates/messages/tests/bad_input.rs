@@ -197,6 +197,7 @@ fn one_target(mask: RleMask) -> Targets {
         }],
         stamp_ns: 1,
         frame_seq: None,
+        trigger_stamp_ns: None,
     }
 }
 

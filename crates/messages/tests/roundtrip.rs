@@ -152,12 +152,14 @@ fn targets_round_trip_with_masks() {
         ],
         stamp_ns: 12,
         frame_seq: Some(3),
+        trigger_stamp_ns: None,
     };
     assert_eq!(round_trip(&targets), targets);
     let none = Targets {
         targets: vec![],
         stamp_ns: 1,
         frame_seq: None,
+        trigger_stamp_ns: Some(7),
     };
     assert_eq!(round_trip(&none), none);
 }

@@ -17,6 +17,7 @@ pub mod features;
 pub mod fixation;
 pub mod grounding;
 mod mask;
+pub mod matching;
 mod prompt;
 mod resample;
 pub mod segment;

@@ -1,10 +1,10 @@
 //! Which device a model runs on, as configs name it.
 
-use serde::Deserialize;
+use serde::{Deserialize, Serialize};
 use tch::Device;
 
 /// `cpu`, `cuda` (the first GPU; an error when there is none) or `auto` (CUDA when present).
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Deserialize)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum DeviceChoice {
     #[default]

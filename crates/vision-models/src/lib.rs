@@ -7,6 +7,8 @@
 //!
 //! - [`xfeat`]: XFeat keypoints and dense 64-d descriptors;
 //! - [`lightglue`]: LightGlue, which also serves as XFeat's LighterGlue (a smaller config);
+//! - [`aliked`]: ALIKED keypoints and descriptors (t16, n16, n16rot, n32);
+//! - [`dinov3`]: the DINOv3 ViT, and its dense features φ (the paper's matching features).
 //!
 //! Weights: [`weights::Checkpoint`] (safetensors, strict loading).
 

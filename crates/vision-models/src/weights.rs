@@ -22,13 +22,21 @@ pub fn weights_dir() -> PathBuf {
     if let Some(deps) = std::env::var_os("GAZE2ACT_DEPS") {
         return PathBuf::from(deps).join("weights");
     }
-    let home = std::env::var_os("HOME").map_or_else(|| PathBuf::from("."), PathBuf::from);
-    home.join(".cache/gaze2act/deps/weights")
+    // scripts/env.sh's default for GAZE2ACT_DEPS.
+    let cache = std::env::var_os("XDG_CACHE_HOME").map_or_else(
+        || {
+            std::env::var_os("HOME")
+                .map_or_else(|| PathBuf::from("."), PathBuf::from)
+                .join(".cache")
+        },
+        PathBuf::from,
+    );
+    cache.join("gaze2act/deps/weights")
 }
 
 /// A config's `weights` value: an absolute path as it is, a relative one under [`weights_dir`].
 pub fn resolve(file: &Path) -> PathBuf {
-    if file.is_absolute() || file.starts_with(".") {
+    if file.is_absolute() || file.starts_with(".") || file.starts_with("..") {
         file.to_path_buf()
     } else {
         weights_dir().join(file)

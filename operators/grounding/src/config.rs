@@ -16,18 +16,25 @@ pub struct NodeConfig {
     /// `grounding:` and `fixation:` are used here.
     pub perception: PerceptionConfig,
     pub session: SessionConfig,
+    /// A trigger grounds in the robot frame whose matcher features are ready when it is at
+    /// most this much older than the latest frame (env `MAX_PREPARED_LAG_S`, default 0.2 s).
+    pub max_prepared_lag: Duration,
 }
 
 impl NodeConfig {
     /// Env `CONFIG` (perception YAML; defaults when unset), `EGO_BUFFER`, `MAX_EGO_AGE_S`,
-    /// `MAX_ROBOT_AGE_S`.
+    /// `MAX_ROBOT_AGE_S`, `MAX_PREPARED_LAG_S`.
     pub fn from_env() -> anyhow::Result<Self> {
-        Self::from_sources(
+        let mut config = Self::from_sources(
             var("CONFIG").map(PathBuf::from),
             var("EGO_BUFFER"),
             var("MAX_EGO_AGE_S"),
             var("MAX_ROBOT_AGE_S"),
-        )
+        )?;
+        if let Some(s) = var("MAX_PREPARED_LAG_S") {
+            config.max_prepared_lag = seconds("MAX_PREPARED_LAG_S", &s)?;
+        }
+        Ok(config)
     }
 
     fn from_sources(
@@ -57,6 +64,7 @@ impl NodeConfig {
             config_path,
             perception,
             session,
+            max_prepared_lag: Duration::from_millis(200),
         })
     }
 }

@@ -4,6 +4,7 @@
 //! See README.md for ports and configuration; the algorithm is `gaze2act_perception::Grounder`.
 
 mod config;
+mod prepared;
 mod run;
 mod session;
 

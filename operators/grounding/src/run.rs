@@ -1,5 +1,6 @@
 //! The grounding node's event loop: remember frames and gaze, ground on each trigger.
 
+use std::sync::Arc;
 use std::time::Instant;
 
 use anyhow::Context;
@@ -13,6 +14,7 @@ use gaze2act_node_env::events::{Next, next_in_arrival_order};
 use gaze2act_perception::{Grounder, Grounding};
 
 use crate::config::NodeConfig;
+use crate::prepared::{PreparedFrame, PreparedRobot};
 use crate::session::{Selection, Session};
 
 pub const EGO_IMAGE: &str = "ego_image";
@@ -24,8 +26,11 @@ pub const TARGETS: &str = "targets";
 /// Runs until `Stop` or the end of the event stream. Bad input is logged and dropped; only a
 /// failing send (or backends that cannot be built) stops the node.
 pub fn run(mut node: DoraNode, mut events: EventStream, config: &NodeConfig) -> anyhow::Result<()> {
-    let grounder = Grounder::new(config.perception.grounding.clone())
-        .context("cannot build the grounding backends")?;
+    let grounder = Arc::new(
+        Grounder::new(config.perception.grounding.clone())
+            .context("cannot build the grounding backends")?,
+    );
+    let prepared = PreparedRobot::start(Arc::clone(&grounder));
     let mut session = Session::new(config.session.clone(), config.perception.fixation.clone());
     let output = DataId::from(TARGETS.to_owned());
     tracing::info!(
@@ -61,11 +66,21 @@ pub fn run(mut node: DoraNode, mut events: EventStream, config: &NodeConfig) -> 
                         Err(e) => tracing::warn!(error = %e, "gaze sample dropped"),
                     },
                     ROBOT_IMAGE => match Image::decode(ROBOT_IMAGE, array, params) {
-                        Ok(frame) => session.push_robot(frame),
+                        Ok(frame) => {
+                            if let Some(p) = &prepared {
+                                p.offer(&frame);
+                            }
+                            session.push_robot(frame)
+                        }
                         Err(e) => tracing::warn!(error = %e, "robot frame dropped"),
                     },
                     TRIGGER => match Trigger::decode(TRIGGER, array, params) {
-                        Ok(trigger) => match on_trigger(&grounder, &session, &trigger) {
+                        Ok(trigger) => match on_trigger(
+                            &grounder,
+                            &session,
+                            ready_frame(prepared.as_ref(), &session, config).as_deref(),
+                            &trigger,
+                        ) {
                             Some(message) => {
                                 gaze2act_node_env::send(
                                     &mut node,
@@ -100,10 +115,32 @@ pub fn run(mut node: DoraNode, mut events: EventStream, config: &NodeConfig) -> 
     Ok(())
 }
 
-/// Grounds one trigger; `None` (with the reason logged) when it cannot.
-fn on_trigger(grounder: &Grounder, session: &Session, trigger: &Trigger) -> Option<Encoded> {
+/// The prepared robot frame, when it is at most `MAX_PREPARED_LAG_S` older than the latest.
+fn ready_frame(
+    prepared: Option<&PreparedRobot>,
+    session: &Session,
+    config: &NodeConfig,
+) -> Option<Arc<PreparedFrame>> {
+    let ready = prepared?.latest()?;
+    let latest = session.latest_robot()?;
+    let lag = latest.stamp_ns.saturating_sub(ready.frame.stamp_ns);
+    (u128::from(lag) <= config.max_prepared_lag.as_nanos()).then_some(ready)
+}
+
+/// Grounds one trigger, in the prepared robot frame when there is one; `None` (with the
+/// reason logged) when it cannot.
+fn on_trigger(
+    grounder: &Grounder,
+    session: &Session,
+    ready: Option<&PreparedFrame>,
+    trigger: &Trigger,
+) -> Option<Encoded> {
     let (keyword, slot) = (trigger.keyword.as_str(), trigger.slot);
-    let selection = match session.select(trigger) {
+    let selection = match ready {
+        Some(r) => session.select_with(trigger, &r.frame),
+        None => session.select(trigger),
+    };
+    let selection = match selection {
         Ok(s) => s,
         Err(missing) => {
             tracing::warn!(
@@ -134,7 +171,13 @@ fn on_trigger(grounder: &Grounder, session: &Session, trigger: &Trigger) -> Opti
         }
     };
     let started = Instant::now();
-    let grounding = match grounder.ground(&ego, selection.fixation.point, &robot) {
+    let features = ready.map(|r| &r.features);
+    let grounding = match grounder.ground_with_matches(
+        &ego,
+        selection.fixation.point,
+        &robot,
+        features,
+    ) {
         Ok(g) => g,
         Err(e) => {
             tracing::error!(keyword, slot, fixation = ?selection.fixation.point, "grounding failed: {e}");
@@ -162,6 +205,7 @@ fn on_trigger(grounder: &Grounder, session: &Session, trigger: &Trigger) -> Opti
         score = grounding.score,
         margin = grounding.margin,
         tie_break = %grounding.tie_break.describe(),
+        robot_features_ready = features.is_some(),
         took_ms,
         "grounded"
     );
@@ -175,19 +219,19 @@ fn on_trigger(grounder: &Grounder, session: &Session, trigger: &Trigger) -> Opti
 }
 
 /// The answer to a trigger that could not be grounded: no targets, with the trigger's
-/// `keyword`, `trigger_stamp_ns`, `slot` and the `reason`, so that downstream stages waiting
+/// `keyword`, `slot` and the `reason` (and the contract's `trigger_stamp_ns`), so that downstream stages waiting
 /// for this trigger's answer go on at once instead of timing out.
 fn not_grounded(trigger: &Trigger, reason: &str) -> Option<Encoded> {
     let empty = Targets {
         targets: Vec::new(),
         stamp_ns: trigger.stamp_ns,
         frame_seq: None,
+        trigger_stamp_ns: Some(trigger.stamp_ns),
     };
     match empty.encode() {
         Ok(mut message) => {
             for (key, value) in [
                 ("keyword", Parameter::String(trigger.keyword.clone())),
-                ("trigger_stamp_ns", int(trigger.stamp_ns)),
                 ("slot", int(u64::from(trigger.slot))),
                 ("reason", Parameter::String(reason.to_owned())),
             ] {
@@ -229,6 +273,7 @@ pub fn targets_message(
         targets: vec![target],
         stamp_ns: robot.stamp_ns,
         frame_seq: Some(robot.seq),
+        trigger_stamp_ns: Some(trigger.stamp_ns),
     };
     let mut message = targets.encode()?;
     add_trigger_metadata(&mut message.parameters, trigger, selection, grounding);
@@ -250,7 +295,6 @@ fn add_trigger_metadata(
     let f = &selection.fixation;
     let entries = [
         ("keyword", Parameter::String(trigger.keyword.clone())),
-        ("trigger_stamp_ns", int(trigger.stamp_ns)),
         (
             "fixation",
             Parameter::ListFloat(vec![f64::from(f.point.u), f64::from(f.point.v)]),
@@ -269,5 +313,18 @@ fn add_trigger_metadata(
     }
     if let Some(reason) = &grounding.reason {
         params.insert("reason".to_owned(), Parameter::String(reason.clone()));
+    }
+    if let Some(c) = &grounding.correspondence {
+        for (key, value) in [
+            ("correspondence_matches", int(c.matches as u64)),
+            ("correspondence_inliers", int(c.inliers as u64)),
+            (
+                "correspondence_rotation_deg",
+                int(u64::from(c.rotation_deg)),
+            ),
+            ("correspondence_support", int(c.support as u64)),
+        ] {
+            params.insert(key.to_owned(), value);
+        }
     }
 }

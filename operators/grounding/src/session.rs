@@ -126,6 +126,11 @@ impl Session {
         self.robot = Some(frame);
     }
 
+    /// The newest robot frame.
+    pub fn latest_robot(&self) -> Option<&Image> {
+        self.robot.as_ref()
+    }
+
     pub fn ego_frames(&self) -> usize {
         self.ego.len()
     }
@@ -141,6 +146,29 @@ impl Session {
         let robot = self.robot.as_ref().ok_or_else(|| {
             Missing::RobotFrame("none received yet (is robot_image connected?)".into())
         })?;
+        self.check_robot_age(trigger, robot)?;
+        Ok(Selection {
+            fixation,
+            ego,
+            ego_by_seq,
+            robot,
+        })
+    }
+
+    /// [`Self::select`] with `robot` as the robot frame (one whose features are ready), when it
+    /// is recent enough for the trigger.
+    pub fn select_with<'a>(
+        &'a self,
+        trigger: &Trigger,
+        robot: &'a Image,
+    ) -> Result<Selection<'a>, Missing> {
+        let mut selection = self.select(trigger)?;
+        self.check_robot_age(trigger, robot)?;
+        selection.robot = robot;
+        Ok(selection)
+    }
+
+    fn check_robot_age(&self, trigger: &Trigger, robot: &Image) -> Result<(), Missing> {
         let age = trigger.stamp_ns.saturating_sub(robot.stamp_ns);
         if age > ns(self.config.max_robot_age) {
             return Err(Missing::RobotFrame(format!(
@@ -151,12 +179,7 @@ impl Session {
                 self.config.max_robot_age.as_secs_f64()
             )));
         }
-        Ok(Selection {
-            fixation,
-            ego,
-            ego_by_seq,
-            robot,
-        })
+        Ok(())
     }
 
     /// The frame named by the fixation's `ego_seq`, else the newest one stamped at or before the

@@ -4,7 +4,7 @@ use std::time::Instant;
 
 use anyhow::Context;
 use dora_node_api::dora_core::config::DataId;
-use dora_node_api::{DoraNode, Event, EventStream, Parameter};
+use dora_node_api::{DoraNode, Event, EventStream};
 use gaze2act_messages::{Image, Message, Targets, Trigger};
 use gaze2act_node_env::events::{Next, next_in_arrival_order};
 use gaze2act_perception::MaskTracker;
@@ -60,13 +60,7 @@ pub fn run(mut node: DoraNode, mut events: EventStream, config: &NodeConfig) -> 
                         }
                     },
                     TARGETS => match Targets::decode(TARGETS, array, params) {
-                        Ok(targets) => {
-                            let trigger_stamp = match params.get("trigger_stamp_ns") {
-                                Some(Parameter::Integer(s)) => u64::try_from(*s).ok(),
-                                _ => None,
-                            };
-                            tracking.on_targets(&targets, trigger_stamp, Instant::now())
-                        }
+                        Ok(targets) => tracking.on_targets(&targets, Instant::now()),
                         Err(e) => {
                             tracing::warn!(error = %e, "targets dropped");
                             Vec::new()

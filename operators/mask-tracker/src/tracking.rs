@@ -147,13 +147,9 @@ impl Tracking {
 
     /// A `targets` message from grounding: sets (or, when ambiguous, clears) its slots; if it
     /// answers the trigger being waited for, the held frames go on.
-    /// `trigger_stamp_ns`: the `trigger_stamp_ns` metadata of the message, when present.
-    pub fn on_targets(
-        &mut self,
-        targets: &Targets,
-        trigger_stamp_ns: Option<u64>,
-        now: Instant,
-    ) -> Vec<Targets> {
+    /// `targets.trigger_stamp_ns` names the trigger it answers, when grounding set it.
+    pub fn on_targets(&mut self, targets: &Targets, now: Instant) -> Vec<Targets> {
+        let trigger_stamp_ns = targets.trigger_stamp_ns;
         if let Some(stamp) = trigger_stamp_ns
             && self
                 .held
@@ -342,6 +338,7 @@ impl Tracking {
             targets,
             stamp_ns: frame.stamp_ns,
             frame_seq: Some(frame.seq),
+            trigger_stamp_ns: None,
         })
     }
 
@@ -402,6 +399,12 @@ mod tests {
         Image::from_rgb8(W, H, rgb(20 + 2 * seq as u32), "robot", seq * FRAME_NS, seq)
     }
 
+    /// `targets` as grounding's answer to the trigger stamped `trigger_stamp_ns`.
+    fn answering(mut targets: Targets, trigger_stamp_ns: u64) -> Targets {
+        targets.trigger_stamp_ns = Some(trigger_stamp_ns);
+        targets
+    }
+
     fn grounded(seq: u64, slot: u8, status: TargetStatus) -> Targets {
         let x0 = 20 + 2 * seq as u32;
         let bits: Vec<u8> = (0..W * H)
@@ -422,6 +425,7 @@ mod tests {
             }],
             stamp_ns: seq * FRAME_NS,
             frame_seq: Some(seq),
+            trigger_stamp_ns: None,
         }
     }
 
@@ -458,8 +462,7 @@ mod tests {
         }
         assert_eq!(t.held_frames(), 5);
         let released = t.on_targets(
-            &grounded(2, 0, TargetStatus::Grounded),
-            Some(2 * FRAME_NS),
+            &answering(grounded(2, 0, TargetStatus::Grounded), 2 * FRAME_NS),
             now,
         );
         assert_eq!(
@@ -490,8 +493,8 @@ mod tests {
         t.on_trigger(trigger(1, 0), now);
         t.on_frame(frame(2));
         // The second trigger's grounding arrives first: kept until the frames reach it.
-        let g = grounded(1, 0, TargetStatus::Grounded);
-        assert!(t.on_targets(&g, Some(FRAME_NS), now).is_empty());
+        let g = answering(grounded(1, 0, TargetStatus::Grounded), FRAME_NS);
+        assert!(t.on_targets(&g, now).is_empty());
         let out = t.on_timeout(now + Duration::from_secs(11));
         assert_eq!(statuses(&out, 0), vec![None, Some(TargetStatus::Tracked)]);
         assert_eq!(t.counts.set_on_named_frame, 1);
@@ -512,8 +515,9 @@ mod tests {
             targets: Vec::new(),
             stamp_ns: 0,
             frame_seq: None,
+            trigger_stamp_ns: Some(0),
         };
-        let released = t.on_targets(&none, Some(0), now);
+        let released = t.on_targets(&none, now);
         assert_eq!(
             released.iter().map(|m| m.frame_seq).collect::<Vec<_>>(),
             (1..4).map(Some).collect::<Vec<_>>()
@@ -526,10 +530,10 @@ mod tests {
         let now = Instant::now();
         let mut t = tracking(false, TrackingConfig::default());
         t.on_frame(frame(0));
-        t.on_targets(&grounded(0, 0, TargetStatus::Grounded), None, now);
+        t.on_targets(&grounded(0, 0, TargetStatus::Grounded), now);
         let out = t.on_frame(frame(1));
         assert_eq!(statuses(&out, 0), vec![Some(TargetStatus::Tracked)]);
-        t.on_targets(&grounded(1, 0, TargetStatus::Ambiguous), None, now);
+        t.on_targets(&grounded(1, 0, TargetStatus::Ambiguous), now);
         let mut out = t.on_frame(frame(2));
         out.extend(t.on_frame(frame(3)));
         assert_eq!(statuses(&out, 0), vec![Some(TargetStatus::Ambiguous), None]);
@@ -570,9 +574,9 @@ mod tests {
         for seq in 0..4 {
             t.on_frame(frame(seq));
         }
-        t.on_targets(&grounded(2, 0, TargetStatus::Grounded), None, now);
+        t.on_targets(&grounded(2, 0, TargetStatus::Grounded), now);
         assert_eq!(t.counts.set_on_named_frame, 1);
-        t.on_targets(&grounded(0, 1, TargetStatus::Grounded), None, now);
+        t.on_targets(&grounded(0, 1, TargetStatus::Grounded), now);
         assert_eq!(t.counts.set_on_newer_frame, 1);
         let out = t.on_frame(frame(4));
         assert!(out[0].slot(0).is_some() && out[0].slot(1).is_some());
@@ -583,7 +587,7 @@ mod tests {
         let now = Instant::now();
         let mut t = tracking(false, TrackingConfig::default());
         // No frame yet: nothing to set the target on.
-        t.on_targets(&grounded(0, 0, TargetStatus::Grounded), None, now);
+        t.on_targets(&grounded(0, 0, TargetStatus::Grounded), now);
         assert_eq!(t.counts.dropped, 1);
         let mut bad = frame(0);
         bad.data.truncate(10);
@@ -597,7 +601,7 @@ mod tests {
             0,
             0,
         ));
-        t.on_targets(&grounded(0, 0, TargetStatus::Grounded), None, now);
+        t.on_targets(&grounded(0, 0, TargetStatus::Grounded), now);
         assert_eq!(t.counts.dropped, 3);
         assert_eq!(t.on_frame(frame(1)).len(), 1);
     }

@@ -106,6 +106,7 @@ mod tests {
             targets: vec![],
             stamp_ns: seq * 100,
             frame_seq: Some(seq),
+            trigger_stamp_ns: None,
         }
     }
 
@@ -167,6 +168,7 @@ mod tests {
         p.push_frame(frame(1));
         let t = Targets {
             frame_seq: None,
+            trigger_stamp_ns: None,
             ..targets(1)
         };
         assert!(p.push_targets(t).is_some());

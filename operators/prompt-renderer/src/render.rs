@@ -155,6 +155,7 @@ mod tests {
             targets: list,
             stamp_ns: 5,
             frame_seq: Some(7),
+            trigger_stamp_ns: None,
         }
     }
 

@@ -12,7 +12,8 @@ use serde::{Deserialize, Serialize};
 pub struct CaseRecord {
     /// Unique case id, `<category>-<index>` (e.g. `ambiguous_cup-003`).
     pub case: String,
-    /// Reported category (a suite group, or `stereo_random` / `stereo_grid`).
+    /// Reported category (a suite group, `stereo_random` / `stereo_grid`, or
+    /// `homography_rot{angle}`).
     pub category: String,
     /// Suite name (`object-level`, `part-level`, `stereo`, …).
     pub suite: String,
@@ -34,7 +35,7 @@ pub struct CaseRecord {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub gt_part_mask: Option<String>,
     /// Ground-truth corresponding point `[x, y]` in robot-image pixels (same convention as
-    /// `gaze`), where known (stereo cases).
+    /// `gaze`), where known (stereo and homography cases).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub gt_point: Option<[f64; 2]>,
     /// Ground-truth target mask in the ego view (for diagnosing the ego-side segmentation).
@@ -64,6 +65,10 @@ pub struct CaseRecord {
     /// Ego-view pixel count of the target part (part-level cases).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub gt_ego_part_pixels: Option<usize>,
+    /// The ego→robot plane homography, row-major 3×3, in the pixel convention of `gaze`
+    /// (homography cases: `gt_point = H(gaze)`; for debugging).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub homography: Option<[f64; 9]>,
 }
 
 /// Reads a cases file; blank lines are skipped, a malformed line is an error naming its number.

@@ -105,7 +105,7 @@ pub fn generate_suite(
     let mut records = Vec::with_capacity(order.len());
     for (n, &(g, i)) in order.iter().enumerate() {
         let group = &suite.groups[g];
-        let case_id = format!("{}-{i:03}", group.category);
+        let (category, case_id) = suite.case_name(group, i);
         let case_started = Instant::now();
         let mut rng = suite.case_rng(g, i);
         let mut kept = None;
@@ -140,7 +140,9 @@ pub fn generate_suite(
                 rejects.iter().map(|r| r.as_str()).collect::<Vec<_>>()
             );
         };
-        let record = save_case(out, suite, &case_id, group, &sampled, &config, &captured)?;
+        let record = save_case(
+            out, suite, &category, &case_id, group, &sampled, &config, &captured,
+        )?;
         eprintln!(
             "[{}/{}] {case_id}: gaze on {}{} at ({:.1}, {:.1}), robot mask {} px{}, ego mask {} px, {} resampled, {:.1} s",
             n + 1,
@@ -313,9 +315,11 @@ fn capture(
     Ok(Err(last_reject))
 }
 
+#[allow(clippy::too_many_arguments)]
 fn save_case(
     out: &Path,
     suite: &Suite,
+    category: &str,
     case_id: &str,
     group: &Group,
     sampled: &SampledCase,
@@ -348,8 +352,9 @@ fn save_case(
     std::fs::write(
         dir.join("scene.yml"),
         format!(
-            "# Scene of eval case {case_id} (suite {}, frame t = {:.2} s); replay with the sim.\n{yaml}",
+            "# Scene of eval case {case_id} (suite {}, operator at {}°, frame t = {:.2} s); replay with the sim.\n{yaml}",
             suite.name,
+            sampled.operator_angle_deg,
             frame.t_ns as f64 * 1e-9
         ),
     )
@@ -362,7 +367,7 @@ fn save_case(
     let ego = suite.ego_camera(group);
     Ok(CaseRecord {
         case: case_id.to_owned(),
-        category: group.category.clone(),
+        category: category.to_owned(),
         suite: suite.name.clone(),
         ego: rel("ego.png"),
         gaze,
@@ -381,6 +386,7 @@ fn save_case(
         gt_ego_pixels: Some(captured.ego_object.area()),
         gt_part_pixels: captured.robot_part.as_ref().map(BinaryMask::area),
         gt_ego_part_pixels: captured.ego_part.as_ref().map(BinaryMask::area),
+        homography: None,
     })
 }
 

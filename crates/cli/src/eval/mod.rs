@@ -1,7 +1,8 @@
 //! `gaze2act eval`: the evaluation harness of cross-view gaze grounding (paper §3.2, §4).
 //!
 //! - `eval cases` makes cases: simulated suites (`configs/eval/*.yml`, look-alike distractors,
-//!   part targets) or the real Middlebury stereo pair, written as PNGs plus a `cases.jsonl` that
+//!   part targets), the real Middlebury stereo pair or real photos under a known homography
+//!   (`--homography`), written as PNGs plus a `cases.jsonl` that
 //!   `gaze2act ground --batch` consumes directly (extra ground-truth fields are ignored by it).
 //! - `eval score` reads what `ground` wrote and reports intent accuracy, mean IoU, part accuracy
 //!   and point error per category.
@@ -10,6 +11,7 @@
 
 mod cases;
 mod generate;
+mod homography;
 mod masks;
 mod score;
 mod stereo;
@@ -34,6 +36,7 @@ enum EvalCommand {
     ///   gaze2act eval cases --suite configs/eval/object-level.yml --out /tmp/eval/object-level
     ///   gaze2act eval cases --suite configs/eval/part-level.yml --out /tmp/eval/part --limit 3
     ///   gaze2act eval cases --stereo "$GAZE2ACT_DEPS/fixtures/middlebury" --out /tmp/eval/stereo --points 100 --seed 0
+    ///   gaze2act eval cases --homography ../shared/fixtures/aria/frames/*.png --out /tmp/eval/homography --seed 0
     Cases(CasesArgs),
     /// Score what `gaze2act ground --batch DIR/cases.jsonl` wrote (table, or JSON with --json).
     ///
@@ -44,22 +47,47 @@ enum EvalCommand {
 #[derive(Args)]
 struct CasesArgs {
     /// A simulated suite (YAML; see configs/eval/README.md).
-    #[arg(long, required_unless_present = "stereo", conflicts_with = "stereo")]
+    #[arg(
+        long,
+        required_unless_present_any = ["stereo", "homography"],
+        conflicts_with_all = ["stereo", "homography"]
+    )]
     suite: Option<PathBuf>,
     /// Folder with the Middlebury motorcycle pair (motorcycle_left.png, motorcycle_right.png,
     /// motorcycle_disp.npz); ./scripts/setup.sh puts it in $GAZE2ACT_DEPS/fixtures/middlebury.
-    #[arg(long)]
+    #[arg(long, conflicts_with = "homography")]
     stereo: Option<PathBuf>,
+    /// Real photos (PNG/JPEG): each is resized to the ego image and warped by random plane
+    /// homographies into 640×480 robot images, so the gaze point's match is known exactly
+    /// (categories `homography_rot{angle}`).
+    #[arg(long, num_args = 1.., value_name = "IMAGES")]
+    homography: Vec<PathBuf>,
+    /// Homography: in-plane rotations of the robot view, degrees, clockwise on screen (each ±10°).
+    #[arg(
+        long,
+        value_delimiter = ',',
+        default_value = "0,90,180",
+        allow_hyphen_values = true
+    )]
+    rotations: Vec<i32>,
+    /// Homography: pairs per image and rotation.
+    #[arg(long, default_value_t = 2)]
+    pairs_per_image: usize,
+    /// Homography: long side of the ego image, pixels (Aria Gen2 RGB is 1408×1408; below about
+    /// 800 the photo, scaled by 0.5–0.9, cannot cover 70 % of the 640×480 robot frame).
+    #[arg(long, default_value_t = 1024)]
+    ego_side: u32,
     /// Output folder (created; existing case files are overwritten).
     #[arg(long)]
     out: PathBuf,
     /// Suites: generate at most N cases, round-robin over the groups.
     #[arg(long)]
     limit: Option<usize>,
-    /// Stereo: number of uniformly random gaze points over the valid-disparity pixels.
-    #[arg(long, default_value_t = 100)]
-    points: usize,
-    /// Stereo: seed of the point draw. Suites: overrides the suite's `seed`.
+    /// Stereo: number of uniformly random gaze points over the valid-disparity pixels (default
+    /// 100). Homography: gaze points per pair (default 10).
+    #[arg(long)]
+    points: Option<usize>,
+    /// Stereo, homography: seed of every draw (default 0). Suites: overrides the suite's `seed`.
     #[arg(long)]
     seed: Option<u64>,
     /// Stereo: also gaze points on a regular grid every STEP pixels (category `stereo_grid`).
@@ -75,6 +103,14 @@ struct ScoreArgs {
     /// Print one JSON object (summary per category, failures, per-case scores) instead of a table.
     #[arg(long)]
     json: bool,
+    /// Fail (exit 1) when an overall metric is below VALUE: `intent`, `point_on_object`,
+    /// `part`, `within_5px` (fractions), e.g. `--min intent=0.6`. The accuracy gate of .ci/run.
+    #[arg(long, value_name = "METRIC=VALUE", value_parser = score::parse_bound)]
+    min: Vec<(score::Metric, f64)>,
+    /// Fail when an overall metric is above VALUE: the fractions above, `wrong`, or
+    /// `median_px` (point error), e.g. `--max wrong=0.1`.
+    #[arg(long, value_name = "METRIC=VALUE", value_parser = score::parse_bound)]
+    max: Vec<(score::Metric, f64)>,
 }
 
 pub fn run(args: EvalArgs) -> Result<()> {
@@ -82,7 +118,18 @@ pub fn run(args: EvalArgs) -> Result<()> {
         EvalCommand::Cases(args) => run_cases(args),
         EvalCommand::Score(args) => {
             let report = score::score_file(&args.cases)?;
-            score::print_report(&report, args.json)
+            score::print_report(&report, args.json)?;
+            let violations = score::check_bounds(&report.overall, &args.min, &args.max);
+            for v in &violations {
+                eprintln!("accuracy gate: {v}");
+            }
+            anyhow::ensure!(
+                violations.is_empty(),
+                "{}: {} accuracy bound(s) not met",
+                args.cases.display(),
+                violations.len()
+            );
+            Ok(())
         }
     }
 }
@@ -90,15 +137,26 @@ pub fn run(args: EvalArgs) -> Result<()> {
 fn run_cases(args: CasesArgs) -> Result<()> {
     std::fs::create_dir_all(args.out.join(cases::PRED_DIR))
         .with_context(|| format!("creating {}", args.out.display()))?;
-    let records = if let Some(fixtures) = &args.stereo {
+    let records = if !args.homography.is_empty() {
+        let options = homography::HomographyOptions {
+            rotations: args.rotations,
+            pairs_per_image: args.pairs_per_image,
+            ego_side: args.ego_side,
+            points: args.points.unwrap_or(10),
+            seed: args.seed.unwrap_or(0),
+        };
+        homography::generate_homography(&args.homography, &args.out, &options)?
+    } else if let Some(fixtures) = &args.stereo {
         let options = stereo::StereoOptions {
-            points: args.points,
+            points: args.points.unwrap_or(100),
             seed: args.seed.unwrap_or(0),
             grid_step: args.grid,
         };
         stereo::generate_stereo(fixtures, &args.out, &options)?
     } else {
-        let path = args.suite.context("--suite or --stereo is required")?;
+        let path = args
+            .suite
+            .context("--suite, --stereo or --homography is required")?;
         let mut suite = suite::Suite::from_file(&path)?;
         if let Some(seed) = args.seed {
             suite.seed = seed;

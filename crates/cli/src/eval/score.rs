@@ -13,6 +13,9 @@ use super::masks::BinaryMask;
 /// IoU at or above which a predicted mask counts as the intended object.
 pub const INTENT_IOU: f64 = 0.5;
 
+/// Point error at or below which a predicted point counts as correct (`within_5px`), pixels.
+pub const POINT_HIT_PX: f64 = 5.0;
+
 /// How one case came out.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "snake_case")]
@@ -43,6 +46,9 @@ pub struct CaseScore {
     /// Predicted point inside `gt_part_mask` (cases with one).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub part_hit: Option<bool>,
+    /// Predicted point (`p_t`) inside `gt_mask`, on the gazed object (cases with one).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub point_on_object: Option<bool>,
     /// Distance from the predicted point to `gt_point`, pixels (answered cases with both).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub point_error_px: Option<f64>,
@@ -76,6 +82,8 @@ pub struct PointStats {
     pub median: Option<f64>,
     pub p90: Option<f64>,
     pub mean: Option<f64>,
+    /// Errors ≤ [`POINT_HIT_PX`] out of all cases with a `gt_point` (no predicted point: a miss).
+    pub within_5px: Option<Ratio>,
 }
 
 /// Aggregates of a set of cases.
@@ -87,6 +95,11 @@ pub struct Summary {
     /// Mean IoU over the cases with `gt_mask` (misses count 0).
     pub mean_iou: Option<f64>,
     pub abstained: usize,
+    /// `p_t` on the gazed object, over the cases with `gt_mask` (abstained or failed: a miss).
+    pub point_on_object: Option<Ratio>,
+    /// Answered (not abstained) cases with `gt_mask` whose mask is not the gazed object's: a
+    /// confident wrong choice, which the robot would act on.
+    pub wrong: Option<Ratio>,
     /// Part accuracy over the cases with `gt_part_mask`.
     pub part: Option<Ratio>,
     /// Point error over the cases with `gt_point` (answered cases' points).
@@ -214,9 +227,19 @@ fn summarise(pairs: &[(&CaseRecord, &CaseScore)]) -> Summary {
             .filter_map(|s| s.point_error_any_px)
             .collect(),
     );
+    let on_object = with_mask
+        .iter()
+        .filter(|s| s.point_on_object == Some(true))
+        .count();
+    let wrong = with_mask
+        .iter()
+        .filter(|s| s.outcome == Outcome::Answered && s.intent_hit == Some(false))
+        .count();
     Summary {
         cases: pairs.len(),
         intent: ratio(intent_hits, with_mask.len()),
+        point_on_object: ratio(on_object, with_mask.len()),
+        wrong: ratio(wrong, with_mask.len()),
         mean_iou,
         abstained: pairs
             .iter()
@@ -232,8 +255,9 @@ fn summarise(pairs: &[(&CaseRecord, &CaseScore)]) -> Summary {
     }
 }
 
-/// Median (mean of the middle two for even counts), p90 (nearest rank: the ⌈0.9 n⌉-th smallest)
-/// and mean of `errors`, out of `total` cases with a ground-truth point.
+/// Median (mean of the middle two for even counts), p90 (nearest rank: the ⌈0.9 n⌉-th smallest),
+/// mean of `errors` and the fraction of the `total` cases with a ground-truth point whose error is
+/// at most [`POINT_HIT_PX`].
 pub fn point_stats(errors: &[f64], total: usize) -> PointStats {
     let mut sorted: Vec<f64> = errors.iter().copied().filter(|e| e.is_finite()).collect();
     sorted.sort_by(f64::total_cmp);
@@ -247,12 +271,14 @@ pub fn point_stats(errors: &[f64], total: usize) -> PointStats {
     });
     let p90 = (n > 0).then(|| sorted[((0.9 * n as f64).ceil() as usize).clamp(1, n) - 1]);
     let mean = (n > 0).then(|| sorted.iter().sum::<f64>() / n as f64);
+    let within = sorted.iter().filter(|&&e| e <= POINT_HIT_PX).count();
     PointStats {
         n,
         missing: total.saturating_sub(n),
         median,
         p90,
         mean,
+        within_5px: ratio(within, total.max(n)),
     }
 }
 
@@ -282,6 +308,7 @@ pub fn score_case(dir: &Path, case: &CaseRecord) -> CaseScore {
         iou: case.gt_mask.as_ref().map(|_| 0.0),
         intent_hit: case.gt_mask.as_ref().map(|_| false),
         part_hit: case.gt_part_mask.as_ref().map(|_| false),
+        point_on_object: case.gt_mask.as_ref().map(|_| false),
         point_error_px: None,
         point_error_any_px: None,
         point: None,
@@ -344,6 +371,7 @@ fn score_answer(dir: &Path, case: &CaseRecord, score: &mut CaseScore) -> Result<
             .map_err(|e| format!("out_mask {}: {e:#}", case.out_mask))?;
         score.iou = Some(iou);
         score.intent_hit = Some(iou >= INTENT_IOU);
+        score.point_on_object = Some(point.is_some_and(|p| gt.contains_point(p)));
     }
     if let Some(gt_part) = &case.gt_part_mask {
         let gt = BinaryMask::load_png(&dir.join(gt_part))
@@ -357,6 +385,94 @@ fn score_answer(dir: &Path, case: &CaseRecord, score: &mut CaseScore) -> Result<
     }
     score.outcome = Outcome::Answered;
     Ok(())
+}
+
+/// An overall metric an accuracy bound applies to (`eval score --min/--max`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Metric {
+    Intent,
+    PointOnObject,
+    Wrong,
+    Part,
+    Within5px,
+    MedianPx,
+}
+
+const METRICS: [(&str, Metric); 6] = [
+    ("intent", Metric::Intent),
+    ("point_on_object", Metric::PointOnObject),
+    ("wrong", Metric::Wrong),
+    ("part", Metric::Part),
+    ("within_5px", Metric::Within5px),
+    ("median_px", Metric::MedianPx),
+];
+
+/// `METRIC=VALUE`.
+pub fn parse_bound(s: &str) -> Result<(Metric, f64), String> {
+    let (name, value) = s
+        .split_once('=')
+        .ok_or_else(|| format!("`{s}`: expected METRIC=VALUE"))?;
+    let metric = METRICS
+        .iter()
+        .find(|(n, _)| *n == name)
+        .map(|(_, m)| *m)
+        .ok_or_else(|| {
+            let names: Vec<&str> = METRICS.iter().map(|(n, _)| *n).collect();
+            format!("unknown metric `{name}`: use one of {}", names.join(", "))
+        })?;
+    let value: f64 = value
+        .parse()
+        .map_err(|e| format!("`{value}` is not a number: {e}"))?;
+    Ok((metric, value))
+}
+
+fn metric_value(s: &Summary, metric: Metric) -> Option<f64> {
+    let acc = |r: Option<Ratio>| r.map(|r| r.accuracy);
+    match metric {
+        Metric::Intent => acc(s.intent),
+        Metric::PointOnObject => acc(s.point_on_object),
+        Metric::Wrong => acc(s.wrong),
+        Metric::Part => acc(s.part),
+        Metric::Within5px => acc(s.point_error_px.and_then(|p| p.within_5px)),
+        Metric::MedianPx => s.point_error_px.and_then(|p| p.median),
+    }
+}
+
+/// The bounds `summary` breaks, each named with its value; a bound on a metric the cases have
+/// no ground truth for is broken too (the gate would otherwise pass on the wrong suite).
+pub fn check_bounds(
+    summary: &Summary,
+    min: &[(Metric, f64)],
+    max: &[(Metric, f64)],
+) -> Vec<String> {
+    let name = |m: Metric| {
+        METRICS
+            .iter()
+            .find(|(_, x)| *x == m)
+            .map_or("?", |(n, _)| *n)
+    };
+    let mut out = Vec::new();
+    for (bounds, is_min) in [(min, true), (max, false)] {
+        for &(metric, bound) in bounds {
+            match metric_value(summary, metric) {
+                None => out.push(format!(
+                    "{}: no ground truth for it in these cases",
+                    name(metric)
+                )),
+                Some(v) if (is_min && v < bound) || (!is_min && v > bound) => out.push(format!(
+                    "{} = {v:.4}, {} {bound}",
+                    name(metric),
+                    if is_min {
+                        "below the minimum"
+                    } else {
+                        "above the maximum"
+                    }
+                )),
+                Some(_) => {}
+            }
+        }
+    }
+    out
 }
 
 /// The human-readable table.
@@ -373,14 +489,17 @@ pub fn render_table(report: &Report) -> String {
         .max("category".len());
     let _ = writeln!(
         out,
-        "{:<width$} {:>5}  {:>14}  {:>8}  {:>8}  {:>14}  {:>24}  {:>8}",
+        "{:<width$} {:>5}  {:>14}  {:>14}  {:>14}  {:>8}  {:>8}  {:>14}  {:>32}  {:>14}  {:>8}",
         "category",
         "cases",
         "intent acc",
+        "p_t on object",
+        "wrong",
         "abstain",
         "mean IoU",
         "part acc",
         "point err px med/p90/mean",
+        "err <= 5 px",
         "failures"
     );
     let ratio = |r: Option<Ratio>| {
@@ -410,15 +529,18 @@ pub fn render_table(report: &Report) -> String {
         );
         let _ = writeln!(
             out,
-            "{:<width$} {:>5}  {:>14}  {:>8}  {:>8}  {:>14}  {:>24}  {:>8}",
+            "{:<width$} {:>5}  {:>14}  {:>14}  {:>14}  {:>8}  {:>8}  {:>14}  {:>32}  {:>14}  {:>8}",
             name,
             s.cases,
             ratio(s.intent),
+            ratio(s.point_on_object),
+            ratio(s.wrong),
             s.abstained,
             s.mean_iou
                 .map_or_else(|| "-".to_owned(), |v| format!("{v:.3}")),
             ratio(s.part),
             points,
+            ratio(s.point_error_px.and_then(|p| p.within_5px)),
             s.failures
         );
     };
@@ -481,6 +603,7 @@ mod tests {
             gt_ego_pixels: None,
             gt_part_pixels: None,
             gt_ego_part_pixels: None,
+            homography: None,
         }
     }
 
@@ -646,10 +769,30 @@ mod tests {
         assert_eq!(o.part, ratio(1, 3));
         let p = o.point_error_px.expect("points");
         assert_eq!((p.n, p.missing, p.median), (1, 1, Some(3.0)));
+        assert_eq!(p.within_5px, ratio(1, 2));
         let any = o.point_error_px_any.expect("points");
         assert_eq!((any.n, any.missing, any.mean), (2, 0, Some(2.0)));
+        assert_eq!(any.within_5px, ratio(2, 2));
+        // "hit" answers inside the mask; "amb" abstained, "gone" failed: neither is wrong.
+        assert_eq!(o.point_on_object, ratio(1, 3));
+        assert_eq!(o.wrong, ratio(0, 3));
         assert_eq!(report.categories.len(), 2);
         assert_eq!(report.categories[1].summary.intent, None);
+        // The gate: bounds met, broken, and on a metric without ground truth here.
+        let bound = |s: &str| parse_bound(s).expect("bound");
+        assert!(check_bounds(o, &[bound("intent=0.33")], &[bound("wrong=0")]).is_empty());
+        let broken = check_bounds(o, &[bound("intent=0.5")], &[bound("median_px=2.5")]);
+        assert_eq!(broken.len(), 2, "{broken:?}");
+        assert!(
+            broken[0].starts_with("intent = 0.3333, below"),
+            "{broken:?}"
+        );
+        let stereo_only = &report.categories[1].summary;
+        assert_eq!(
+            check_bounds(stereo_only, &[bound("part=0.1")], &[]).len(),
+            1
+        );
+        assert!(parse_bound("intent").is_err() && parse_bound("recall=1").is_err());
         assert_eq!(report.failures.len(), 1);
         assert_eq!(report.failures[0].case, "gone");
         let table = render_table(&report);
@@ -662,6 +805,9 @@ mod tests {
     #[test]
     fn point_statistics() {
         let p = point_stats(&[4.0, 1.0, 3.0, 2.0], 5);
+        assert_eq!(p.within_5px, ratio(4, 5));
+        let q = point_stats(&[5.0, 5.5, 0.2], 3);
+        assert_eq!(q.within_5px, ratio(2, 3));
         assert_eq!(p.median, Some(2.5));
         assert_eq!(p.p90, Some(4.0));
         assert_eq!(p.mean, Some(2.5));

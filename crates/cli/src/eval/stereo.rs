@@ -156,6 +156,7 @@ pub fn generate_stereo(
                 gt_ego_pixels: None,
                 gt_part_pixels: None,
                 gt_ego_part_pixels: None,
+                homography: None,
             }
         })
         .collect();

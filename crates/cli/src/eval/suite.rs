@@ -130,6 +130,26 @@ pub struct HeadVariation {
     pub follow_gain: f64,
     /// Time constant of the head turn, seconds.
     pub follow_tau_s: f64,
+    /// Where the operator stands around the table, degrees about the vertical axis through
+    /// `operator_pivot`, counter-clockwise seen from above: 180 is `position` / `look_at` as
+    /// given (across the table, facing the robot), 90 the table's side on the robot's right
+    /// (−y), 0 the robot's side of the table, next to the robot and looking over its shoulder,
+    /// 270 the robot's left. Case `i` of a group uses angle `i % n` (round-robin) and look-alike
+    /// `(i / n) % lookalikes` as its target, so every angle sees every target; with more than one
+    /// angle the category gets the suffix `_op{angle}` (e.g. `identical_twins_op90`) and case
+    /// ids count per angle. Another angle turns the rest `position` and `look_at` about the
+    /// pivot, then moves the position out along the ray from the pivot until it is as far
+    /// outside the table top (x 0.25–0.95, y ±0.6, crates/sim/assets/scene.xml) as the 180°
+    /// pose is, then sideways (along y, away from the robot) until it is `robot_clearance_m`
+    /// from the G1's pelvis; the per-case jitter is turned with it (its first axis stays the
+    /// operator's depth, its second the operator's lateral). Integers in [0, 360).
+    pub operator_angles_deg: Vec<i32>,
+    /// The vertical axis the operator pose turns about, world x and y metres (the table centre).
+    pub operator_pivot: [f64; 2],
+    /// Smallest horizontal distance of a turned head position (rest pose and jittered) from the
+    /// G1's pelvis axis, metres (keeps the 0° operator beside the robot, not inside it or right
+    /// behind its head); closer ones are moved sideways along y.
+    pub robot_clearance_m: f64,
 }
 
 impl Default for HeadVariation {
@@ -144,6 +164,97 @@ impl Default for HeadVariation {
             sway_deg: rest.sway_deg,
             follow_gain: rest.follow_gain,
             follow_tau_s: rest.follow_tau_s,
+            operator_angles_deg: vec![180],
+            operator_pivot: [0.61, 0.0],
+            robot_clearance_m: 0.45,
+        }
+    }
+}
+
+/// The table top's extent in the world, metres (crates/sim/assets/scene.xml: x 0.25–0.95,
+/// y ±0.6).
+const TABLE_TOP_X: [f64; 2] = [0.25, 0.95];
+const TABLE_TOP_Y: [f64; 2] = [-0.6, 0.6];
+
+/// How far a point is outside the table top horizontally (the largest excess over an edge;
+/// negative inside).
+fn table_gap(p: [f64; 2]) -> f64 {
+    (TABLE_TOP_X[0] - p[0])
+        .max(p[0] - TABLE_TOP_X[1])
+        .max(TABLE_TOP_Y[0] - p[1])
+        .max(p[1] - TABLE_TOP_Y[1])
+}
+
+/// `v` turned by `deg` counter-clockwise seen from above (x toward y).
+fn turn(v: [f64; 2], deg: f64) -> [f64; 2] {
+    let (s, c) = deg.to_radians().sin_cos();
+    let round = |x: f64| if x.abs() < 1e-12 { 0.0 } else { x };
+    let (s, c) = (round(s), round(c));
+    [c * v[0] - s * v[1], s * v[0] + c * v[1]]
+}
+
+impl HeadVariation {
+    /// The rest head position and look-at point of an operator at `angle_deg` (see
+    /// `operator_angles_deg`); 180 returns `position` and `look_at` unchanged.
+    pub fn operator_rest_pose(&self, angle_deg: i32) -> ([f64; 3], [f64; 3]) {
+        let delta = f64::from(angle_deg - 180);
+        if delta == 0.0 {
+            return (self.position, self.look_at);
+        }
+        let pivot = self.operator_pivot;
+        let about_pivot = |p: [f64; 3]| {
+            let v = turn([p[0] - pivot[0], p[1] - pivot[1]], delta);
+            [pivot[0] + v[0], pivot[1] + v[1], p[2]]
+        };
+        let mut position = about_pivot(self.position);
+        let look_at = about_pivot(self.look_at);
+        // Keep the 180° pose's distance from the table edge (bisection along the pivot ray;
+        // the gap grows monotonically along it, the pivot being on the table).
+        let standoff = table_gap([self.position[0], self.position[1]]);
+        let at = |t: f64| {
+            [
+                pivot[0] + t * (position[0] - pivot[0]),
+                pivot[1] + t * (position[1] - pivot[1]),
+            ]
+        };
+        if table_gap(at(1.0)) < standoff {
+            let (mut lo, mut hi) = (1.0, 2.0);
+            while table_gap(at(hi)) < standoff && hi < 64.0 {
+                hi *= 2.0;
+            }
+            for _ in 0..60 {
+                let mid = 0.5 * (lo + hi);
+                if table_gap(at(mid)) < standoff {
+                    lo = mid;
+                } else {
+                    hi = mid;
+                }
+            }
+            let p = at(hi);
+            position = [p[0], p[1], position[2]];
+        }
+        (self.clear_of_robot(position), look_at)
+    }
+
+    /// `position` moved sideways (along y, away from the G1's pelvis axis) until it is
+    /// `robot_clearance_m` from that axis horizontally: beside the robot, not inside it.
+    pub fn clear_of_robot(&self, mut position: [f64; 3]) -> [f64; 3] {
+        let pelvis = gaze2act_sim::RobotConfig::default().pelvis_pos;
+        let (dx, dy) = (position[0] - pelvis[0], position[1] - pelvis[1]);
+        let r = self.robot_clearance_m;
+        if dx.hypot(dy) < r {
+            let side = if dy > 0.0 { 1.0 } else { -1.0 };
+            position[1] = pelvis[1] + side * (r * r - dx * dx).max(0.0).sqrt();
+        }
+        position
+    }
+
+    /// The category suffix of an operator angle (`_op{angle}` when several are configured).
+    pub fn category_suffix(&self, angle_deg: i32) -> String {
+        if self.operator_angles_deg.len() > 1 {
+            format!("_op{angle_deg}")
+        } else {
+            String::new()
         }
     }
 }
@@ -284,6 +395,8 @@ pub struct SampledCase {
     pub head_look_at: [f64; 3],
     /// Seed of the sim's own noise.
     pub sim_seed: u64,
+    /// Where the operator stands around the table, degrees (`head.operator_angles_deg`).
+    pub operator_angle_deg: i32,
 }
 
 impl Suite {
@@ -327,6 +440,23 @@ impl Suite {
             self.acceptance.max_attempts >= 1,
             "acceptance.max_attempts must be >= 1"
         );
+        let angles = &self.head.operator_angles_deg;
+        ensure!(
+            !angles.is_empty() && angles.iter().all(|a| (0..360).contains(a)),
+            "head.operator_angles_deg: need one or more integers in [0, 360), got {angles:?}"
+        );
+        ensure!(
+            angles
+                .iter()
+                .collect::<std::collections::BTreeSet<_>>()
+                .len()
+                == angles.len(),
+            "head.operator_angles_deg: duplicate angle in {angles:?}"
+        );
+        ensure!(
+            self.head.robot_clearance_m >= 0.0,
+            "head.robot_clearance_m must be >= 0"
+        );
         let mut seen = std::collections::BTreeSet::new();
         for (g, group) in self.groups.iter().enumerate() {
             ensure!(
@@ -360,6 +490,29 @@ impl Suite {
             .ego_camera
             .clone()
             .unwrap_or_else(|| self.sim.ego_camera.clone())
+    }
+
+    /// The operator angle of case `index` of a group (round-robin over `operator_angles_deg`).
+    pub fn operator_angle(&self, index: usize) -> i32 {
+        let angles = &self.head.operator_angles_deg;
+        angles
+            .get(index % angles.len().max(1))
+            .copied()
+            .unwrap_or(180)
+    }
+
+    /// The reported category and case id of case `index` of `group`: the group's category (with
+    /// `_op{angle}` when several operator angles are configured) and `<category>-<k>`, `k`
+    /// counting the group's cases at that angle.
+    pub fn case_name(&self, group: &Group, index: usize) -> (String, String) {
+        let category = format!(
+            "{}{}",
+            group.category,
+            self.head.category_suffix(self.operator_angle(index))
+        );
+        let k = index / self.head.operator_angles_deg.len().max(1);
+        let id = format!("{category}-{k:03}");
+        (category, id)
     }
 
     /// Total number of cases.
@@ -409,7 +562,8 @@ impl Suite {
         for (object, pos) in objects.iter_mut().zip(positions) {
             object.pos = pos;
         }
-        let target_index = index % group.lookalikes.len();
+        let angles = self.head.operator_angles_deg.len().max(1);
+        let target_index = (index / angles) % group.lookalikes.len();
         let target = objects[target_index].name.clone();
         let distractors = objects[..group.lookalikes.len()]
             .iter()
@@ -417,12 +571,27 @@ impl Suite {
             .map(|o| o.name.clone())
             .collect();
         let h = &self.head;
-        let head_position = std::array::from_fn(|k| {
-            h.position[k] + symmetric(rng, h.position_jitter_m[k] as f32) as f64
-        });
-        let head_look_at = std::array::from_fn(|k| {
-            h.look_at[k] + symmetric(rng, h.look_at_jitter_m[k] as f32) as f64
-        });
+        let operator_angle_deg = self.operator_angle(index);
+        let (rest_position, rest_look_at) = h.operator_rest_pose(operator_angle_deg);
+        let delta = f64::from(operator_angle_deg - 180);
+        // The jitter is drawn in the 180° frame and turned with the operator.
+        let jitter = |rng: &mut ChaCha8Rng, half: [f64; 3]| -> [f64; 3] {
+            let d: [f64; 3] = std::array::from_fn(|k| symmetric(rng, half[k] as f32) as f64);
+            if delta == 0.0 {
+                d
+            } else {
+                let v = turn([d[0], d[1]], delta);
+                [v[0], v[1], d[2]]
+            }
+        };
+        let dp = jitter(rng, h.position_jitter_m);
+        let dl = jitter(rng, h.look_at_jitter_m);
+        let mut head_position = std::array::from_fn(|k| rest_position[k] + dp[k]);
+        if delta != 0.0 {
+            // The jitter must not put a turned operator inside the robot either.
+            head_position = h.clear_of_robot(head_position);
+        }
+        let head_look_at = std::array::from_fn(|k| rest_look_at[k] + dl[k]);
         Some(SampledCase {
             objects,
             target,
@@ -431,6 +600,7 @@ impl Suite {
             head_position,
             head_look_at,
             sim_seed: rng.random(),
+            operator_angle_deg,
         })
     }
 }
@@ -650,6 +820,88 @@ groups:
                 .objects[0]
                 .pos
         );
+    }
+
+    #[test]
+    fn operator_angles_turn_the_head_around_the_table() {
+        let head = HeadVariation::default();
+        assert_eq!(
+            head.operator_rest_pose(180),
+            (head.position, head.look_at),
+            "180° is the configured pose"
+        );
+        let standoff = table_gap([head.position[0], head.position[1]]);
+        // 90°: at the table's side on the robot's right, as far from the edge as at 180°
+        let (p, l) = head.operator_rest_pose(90);
+        assert!(p[1] < TABLE_TOP_Y[0], "{p:?}");
+        assert!((table_gap([p[0], p[1]]) - standoff).abs() < 1e-6, "{p:?}");
+        assert!(
+            (l[1] - 0.0).abs() < 0.05 && (l[0] - 0.61).abs() < 0.05,
+            "{l:?}"
+        );
+        // 0°: the robot's side of the table, beside the robot, head above the G1's (≈1.32 m)
+        let (p, l) = head.operator_rest_pose(0);
+        assert!(p[0] < TABLE_TOP_X[0], "{p:?}");
+        assert!(p[0].hypot(p[1]) >= head.robot_clearance_m - 1e-9, "{p:?}");
+        assert!(p[2] > 1.4 && p[2] == head.position[2]);
+        assert!((l[0] - 0.60).abs() < 1e-9 && l[1].abs() < 1e-9, "{l:?}");
+        // 270: the mirror image of 90
+        let (q, _) = head.operator_rest_pose(270);
+        assert!(q[1] > TABLE_TOP_Y[1]);
+    }
+
+    #[test]
+    fn operator_angles_go_round_robin_with_balanced_targets_and_suffixed_categories() {
+        let one: Suite = serde_yaml::from_str(SUITE).expect("parses");
+        let group = &one.groups[0];
+        assert_eq!(
+            one.case_name(group, 3),
+            ("cups".to_owned(), "cups-003".to_owned())
+        );
+        let three: Suite = serde_yaml::from_str(&SUITE.replace(
+            "seed: 5",
+            "seed: 5\nhead: { operator_angles_deg: [0, 90, 180] }",
+        ))
+        .expect("parses");
+        three.validate().expect("valid");
+        let group = &three.groups[0];
+        let mut seen = Vec::new();
+        for i in 0..6 {
+            let case = three
+                .sample(group, i, &mut three.case_rng(0, i))
+                .expect("case");
+            let (category, id) = three.case_name(group, i);
+            seen.push((case.operator_angle_deg, case.target, category, id));
+        }
+        let expect = [
+            (0, "cup_a", "cups_op0", "cups_op0-000"),
+            (90, "cup_a", "cups_op90", "cups_op90-000"),
+            (180, "cup_a", "cups_op180", "cups_op180-000"),
+            (0, "cup_b", "cups_op0", "cups_op0-001"),
+            (90, "cup_b", "cups_op90", "cups_op90-001"),
+            (180, "cup_b", "cups_op180", "cups_op180-001"),
+        ];
+        for (got, want) in seen.iter().zip(expect) {
+            assert_eq!(
+                (got.0, got.1.as_str(), got.2.as_str(), got.3.as_str()),
+                want
+            );
+        }
+        // the 0° heads are on the robot's side of the table, never inside the robot
+        for i in (0..60).step_by(3) {
+            let near = three
+                .sample(group, i, &mut three.case_rng(0, i))
+                .expect("case");
+            let p = near.head_position;
+            assert!(p[0] < 0.3, "{p:?}");
+            assert!(
+                p[0].hypot(p[1]) >= three.head.robot_clearance_m - 1e-9,
+                "{p:?}"
+            );
+        }
+        let bad = SUITE.replace("seed: 5", "seed: 5\nhead: { operator_angles_deg: [0, 0] }");
+        let bad: Suite = serde_yaml::from_str(&bad).expect("parses");
+        assert!(bad.validate().is_err());
     }
 
     #[test]

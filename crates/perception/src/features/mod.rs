@@ -7,11 +7,15 @@
 mod colour;
 mod handcrafted;
 mod lab;
+mod learned;
 mod map;
 
 pub use colour::{colour_histogram, histogram_similarity};
 pub use handcrafted::{HandcraftedConfig, HandcraftedFeatures};
 pub use lab::srgb_to_lab;
+pub use learned::{
+    DinoModel, Dinov3Features, Dinov3FeaturesConfig, XfeatFeatures, XfeatFeaturesConfig,
+};
 mod region;
 
 pub use map::{FeatureMap, cosine};
@@ -42,6 +46,10 @@ pub trait FeatureExtractor: Send + Sync {
 pub enum FeaturesConfig {
     /// Weight-free colour + gradient descriptors (the default).
     Handcrafted(HandcraftedConfig),
+    /// DINOv3 ViT patch tokens (the paper's φ), from the user's weights.
+    Dinov3(Dinov3FeaturesConfig),
+    /// XFeat's dense 64-d descriptors (weights from the project's setup).
+    Xfeat(XfeatFeaturesConfig),
 }
 
 impl Default for FeaturesConfig {
@@ -55,6 +63,8 @@ impl FeaturesConfig {
     pub fn build(&self) -> Result<Box<dyn FeatureExtractor>, PerceptionError> {
         match self {
             Self::Handcrafted(c) => Ok(Box::new(HandcraftedFeatures::new(c.clone())?)),
+            Self::Dinov3(c) => Ok(Box::new(Dinov3Features::new(c)?)),
+            Self::Xfeat(c) => Ok(Box::new(XfeatFeatures::new(c)?)),
         }
     }
 }

@@ -2,7 +2,9 @@
 
 use serde::{Deserialize, Serialize};
 
+use super::correspond::CorrespondenceConfig;
 use crate::features::FeaturesConfig;
+use crate::matching::MatcherConfig;
 use crate::segment::SegmenterConfig;
 
 /// How ego gaze is grounded in the robot view.
@@ -13,6 +15,10 @@ pub struct GroundingConfig {
     pub features: FeaturesConfig,
     /// Segmentation backend (point prompt on the ego image, automatic on the robot image).
     pub segmenter: SegmenterConfig,
+    /// Sparse matcher between the views (`none`, `xfeat`, `lightglue-aliked`). Default none.
+    pub matcher: MatcherConfig,
+    /// How the sparse matches are used (only with a matcher).
+    pub correspondence: CorrespondenceConfig,
     /// The ego reference region is zoomed so the reference mask spans about this many feature
     /// cells across (objects far from the wearer are small in a 110° view). Default 10.
     pub ego_cells_across: f32,
@@ -62,6 +68,8 @@ impl Default for GroundingConfig {
         Self {
             features: FeaturesConfig::default(),
             segmenter: SegmenterConfig::default(),
+            matcher: MatcherConfig::default(),
+            correspondence: CorrespondenceConfig::default(),
             ego_cells_across: 10.0,
             min_cell_coverage: 0.5,
             fine_radius: 1,

@@ -44,6 +44,15 @@ pub enum TieBreak {
         /// Appearance alone ranked another look-alike first.
         overruled_appearance: bool,
     },
+    /// The sparse matches carried the gaze onto `chosen`, another whole object than
+    /// appearance picked: `inliers` matches fit one view-to-view map (ego rotated by
+    /// `rotation_deg`), `local_matches` of them near the gaze.
+    Correspondence {
+        chosen: usize,
+        inliers: usize,
+        local_matches: usize,
+        rotation_deg: u32,
+    },
     /// The layout could not decide, and why.
     Failed(String),
 }
@@ -75,6 +84,14 @@ impl TieBreak {
                 } else {
                     ""
                 }
+            ),
+            Self::Correspondence {
+                inliers,
+                local_matches,
+                rotation_deg,
+                ..
+            } => format!(
+                "correspondences: {inliers} matches fit one view-to-view map (ego turned {rotation_deg}°), {local_matches} near the gaze carried it"
             ),
             Self::Failed(why) => format!("layout failed: {why}"),
         }

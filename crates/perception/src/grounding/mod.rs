@@ -14,18 +14,21 @@
 mod axis;
 mod coarse;
 mod config;
+mod correspond;
 mod fine;
 mod layout;
 mod scene;
 mod transfer;
 
 pub use config::{ContextModel, GroundingConfig, LayoutConfig, SceneConfig};
+pub use correspond::{CorrespondenceConfig, Transferred, ViewMatches};
 pub use layout::TieBreak;
 
 use gaze2act_messages::{PixelBox, PixelPoint};
 use image::RgbImage;
 
 use crate::features::{FeatureExtractor, FeatureMap};
+use crate::matching::{Detail, Matcher, PreparedImage};
 use crate::segment::Segmenter;
 use crate::{Mask, PerceptionError};
 
@@ -34,6 +37,8 @@ pub struct Grounder {
     config: GroundingConfig,
     features: Box<dyn FeatureExtractor>,
     segmenter: Box<dyn Segmenter>,
+    /// Sparse matches between the views (`matcher:`), when configured.
+    matcher: Option<Box<dyn Matcher>>,
 }
 
 /// A robot-view candidate with what matching needs of it.
@@ -150,6 +155,26 @@ pub struct Grounding {
     pub reference: Mask,
     /// How many candidates the robot view offered.
     pub candidates: usize,
+    /// What the sparse matches said, when a matcher is configured.
+    pub correspondence: Option<CorrespondenceSummary>,
+}
+
+/// The sparse matches of one grounding, for the log and the message metadata.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CorrespondenceSummary {
+    /// Ego rotation (degrees) under which the views matched best.
+    pub rotation_deg: u32,
+    pub matches: usize,
+    /// Matches one view-to-view homography explains.
+    pub inliers: usize,
+    /// The map was trusted (enough inliers, a large enough share).
+    pub reliable: bool,
+    /// The gaze carried into the robot view, when the map was trusted.
+    pub transferred: Option<PixelPoint>,
+    /// Inliers of the local map that carried it (0: the global homography).
+    pub local_matches: usize,
+    /// Inliers whose ego end is on the gazed object and robot end on the chosen candidate.
+    pub support: usize,
 }
 
 impl Grounder {
@@ -174,12 +199,15 @@ impl Grounder {
             config.ambiguous_margin >= 0.0 && config.twin_margin >= config.ambiguous_margin,
             "need 0 ≤ ambiguous_margin ≤ twin_margin",
         )?;
+        config.correspondence.validate()?;
         let features = config.features.build()?;
         let segmenter = config.segmenter.build()?;
+        let matcher = config.matcher.build()?;
         Ok(Self {
             config,
             features,
             segmenter,
+            matcher,
         })
     }
 
@@ -277,6 +305,99 @@ impl Grounder {
     /// are computed at once. Every candidate is described only when matching falls back to
     /// the point prompt.
     pub fn ground(
+        &self,
+        ego: &RgbImage,
+        gaze: PixelPoint,
+        robot: &RgbImage,
+    ) -> Result<Grounding, PerceptionError> {
+        self.ground_with_matches(ego, gaze, robot, None)
+    }
+
+    /// Whether sparse matches are part of grounding (`matcher:` is not `none`).
+    pub fn has_matcher(&self) -> bool {
+        self.matcher.is_some()
+    }
+
+    /// The matcher's features of a robot frame (`None` without a matcher), to keep ready for
+    /// the next trigger ([`Self::ground_with_matches`]).
+    pub fn prepare_matches(
+        &self,
+        robot: &RgbImage,
+    ) -> Result<Option<PreparedImage>, PerceptionError> {
+        non_empty("robot", robot)?;
+        self.matcher
+            .as_ref()
+            .map(|m| m.prepare(robot, Detail::Full))
+            .transpose()
+    }
+
+    /// [`Self::ground`] with the robot frame's matcher features computed beforehand
+    /// ([`Self::prepare_matches`] on this very frame), or `None` to compute them now.
+    pub fn ground_with_matches(
+        &self,
+        ego: &RgbImage,
+        gaze: PixelPoint,
+        robot: &RgbImage,
+        prepared: Option<&PreparedImage>,
+    ) -> Result<Grounding, PerceptionError> {
+        let appearance = self.ground_appearance(ego, gaze, robot);
+        let Some(matcher) = &self.matcher else {
+            return appearance;
+        };
+        // Bad input fails the same way with and without a matcher.
+        if let Err(e @ (PerceptionError::EmptyImage { .. } | PerceptionError::GazeOutside { .. })) =
+            appearance
+        {
+            return Err(e);
+        }
+        if let Some(p) = prepared {
+            if (p.width, p.height) != robot.dimensions() {
+                return Err(PerceptionError::Invalid {
+                    what: "prepared robot matches",
+                    reason: format!(
+                        "prepared for {}×{} but the robot image is {}×{}",
+                        p.width,
+                        p.height,
+                        robot.width(),
+                        robot.height()
+                    ),
+                });
+            }
+        }
+        let started = std::time::Instant::now();
+        let owned;
+        let robot_matches = match prepared {
+            Some(p) => p,
+            None => {
+                owned = matcher.prepare(robot, Detail::Full)?;
+                &owned
+            }
+        };
+        let view = correspond::match_views(
+            matcher.as_ref(),
+            ego,
+            robot_matches,
+            &self.config.correspondence,
+        )?;
+        let out = match appearance {
+            Ok(g) => self.apply_matches(ego, gaze, robot, &view, g)?,
+            // Appearance found nothing (no segment, no object-sized region): the matches alone
+            // may still say where the gaze is.
+            Err(e) => match self.ground_from_matches(ego, gaze, robot, &view)? {
+                Some(g) => g,
+                None => return Err(e),
+            },
+        };
+        tracing::debug!(
+            "correspondences: {:?} ({:.1?})",
+            out.correspondence,
+            started.elapsed()
+        );
+        Ok(out)
+    }
+
+    /// Appearance and scene layout alone (no sparse matches).
+    fn ground_appearance(
         &self,
         ego: &RgbImage,
         gaze: PixelPoint,
@@ -489,6 +610,7 @@ impl Grounder {
             tie_break,
             reference: reference.mask.clone(),
             candidates: view.candidates.len(),
+            correspondence: None,
         })
     }
 
@@ -554,6 +676,7 @@ impl Grounder {
             tie_break,
             reference: m.reference.mask,
             candidates: view.candidates.len(),
+            correspondence: None,
         })
     }
 
@@ -589,6 +712,187 @@ impl Grounder {
                 zncc,
                 runner_up,
             })
+    }
+
+    /// Where the sparse matches carry the gaze decides `p_t` and, when it lands on another
+    /// whole object than appearance chose, the object: a trusted view-to-view map is direct
+    /// evidence of where the gazed point is, which appearance alone (look-alikes) is not.
+    fn apply_matches(
+        &self,
+        ego: &RgbImage,
+        gaze: PixelPoint,
+        robot: &RgbImage,
+        matches: &ViewMatches,
+        mut g: Grounding,
+    ) -> Result<Grounding, PerceptionError> {
+        let config = &self.config.correspondence;
+        let reliable = matches.reliable(config);
+        let transfer = self.transfer_gaze(ego, gaze, robot, matches);
+        let mut summary = CorrespondenceSummary {
+            rotation_deg: matches.rotation_deg,
+            matches: matches.matches.len(),
+            inliers: matches.inlier_count(),
+            reliable,
+            transferred: transfer.map(|t| t.point),
+            local_matches: transfer.map_or(0, |t| t.local_matches),
+            support: 0,
+        };
+        if let Some(t) = transfer {
+            // A trusted map is direct evidence of where the gazed point is: `p_t` goes there,
+            // and the mask with it when appearance chose another region.
+            if !g.mask.contains_point(t.point) {
+                if let (Some((i, mask)), _) = self.region_at(robot, t.point)? {
+                    if let Some(bbox) = mask.bbox() {
+                        g.mask = mask;
+                        g.bbox = bbox;
+                        g.tie_break = TieBreak::Correspondence {
+                            chosen: i,
+                            inliers: summary.inliers,
+                            local_matches: t.local_matches,
+                            rotation_deg: matches.rotation_deg,
+                        };
+                    }
+                }
+            }
+            g.point = t.point;
+            g.point_in_mask = g.mask.contains_point(g.point);
+            g.ambiguous = false;
+            g.reason = None;
+        }
+        summary.support = matches
+            .matches
+            .iter()
+            .zip(&matches.inliers)
+            .filter(|(m, i)| {
+                **i && g.reference.contains_point(m.ego) && g.mask.contains_point(m.robot)
+            })
+            .count();
+        g.correspondence = Some(summary);
+        Ok(g)
+    }
+
+    /// The gaze carried into the robot view by trusted matches, refined to the pixel.
+    fn transfer_gaze(
+        &self,
+        ego: &RgbImage,
+        gaze: PixelPoint,
+        robot: &RgbImage,
+        matches: &ViewMatches,
+    ) -> Option<correspond::Transferred> {
+        let config = &self.config.correspondence;
+        if !matches.reliable(config) {
+            return None;
+        }
+        let mut t = matches.transfer(gaze, ego.width().max(ego.height()) as f32, config)?;
+        if config.refine_radius_px > 0 {
+            if let Some(j) = t.jacobian {
+                let refined = correspond::refine_point(
+                    &image::imageops::grayscale(ego),
+                    gaze,
+                    j,
+                    &image::imageops::grayscale(robot),
+                    t.point,
+                    config.refine_radius_px as i32,
+                    self.config.refine_min_zncc,
+                );
+                if let Some(p) = refined {
+                    t.point = p;
+                }
+            }
+        }
+        t.point.pixel_in(robot.width(), robot.height()).map(|_| t)
+    }
+
+    /// A grounding from the matches alone, for when appearance found nothing: the smallest
+    /// whole object (else candidate) holding the carried gaze. `None` without a trusted map or
+    /// a candidate there.
+    fn ground_from_matches(
+        &self,
+        ego: &RgbImage,
+        gaze: PixelPoint,
+        robot: &RgbImage,
+        matches: &ViewMatches,
+    ) -> Result<Option<Grounding>, PerceptionError> {
+        let Some(t) = self.transfer_gaze(ego, gaze, robot, matches) else {
+            return Ok(None);
+        };
+        let (Some((i, mask)), candidates) = self.region_at(robot, t.point)? else {
+            return Ok(None);
+        };
+        let Some(bbox) = mask.bbox() else {
+            return Ok(None);
+        };
+        let reference = self
+            .segmenter
+            .at_point(ego, gaze)?
+            .pop()
+            .unwrap_or_else(|| Mask::new(ego.width(), ego.height()));
+        let inliers = matches.inlier_count();
+        let summary = CorrespondenceSummary {
+            rotation_deg: matches.rotation_deg,
+            matches: matches.matches.len(),
+            inliers,
+            reliable: true,
+            transferred: Some(t.point),
+            local_matches: t.local_matches,
+            support: matches
+                .matches
+                .iter()
+                .zip(&matches.inliers)
+                .filter(|(m, i)| {
+                    **i && reference.contains_point(m.ego) && mask.contains_point(m.robot)
+                })
+                .count(),
+        };
+        Ok(Some(Grounding {
+            mask,
+            bbox,
+            point: t.point,
+            point_in_mask: true,
+            // The share of the matches one map explains: how far the map is to be trusted.
+            score: inliers as f32 / matches.matches.len().max(1) as f32,
+            margin: 1.0,
+            ambiguous: false,
+            reason: None,
+            tie_break: TieBreak::Correspondence {
+                chosen: i,
+                inliers,
+                local_matches: t.local_matches,
+                rotation_deg: matches.rotation_deg,
+            },
+            reference,
+            candidates,
+            correspondence: Some(summary),
+        }))
+    }
+
+    /// The robot-view region at a transferred point: the smallest whole object holding it,
+    /// else the finest segment there (point-prompted), with its index among the objects (or
+    /// the objects' count for a segment). `None` when no segment holds the point. Also how
+    /// many whole objects the view has.
+    fn region_at(
+        &self,
+        robot: &RgbImage,
+        point: PixelPoint,
+    ) -> Result<(Option<(usize, Mask)>, usize), PerceptionError> {
+        let objects = self.segmenter.objects(robot)?;
+        let n = objects.len();
+        if let Some((i, m)) = objects
+            .into_iter()
+            .enumerate()
+            .filter(|(_, m)| m.contains_point(point))
+            .min_by_key(|(_, m)| m.area())
+        {
+            return Ok((Some((i, m)), n));
+        }
+        Ok((
+            self.segmenter
+                .at_point(robot, point)?
+                .into_iter()
+                .next()
+                .map(|m| (n, m)),
+            n,
+        ))
     }
 
     pub(crate) fn features(&self) -> &dyn FeatureExtractor {
