@@ -28,10 +28,11 @@ GATES=(
   "stereo|--stereo $GAZE2ACT_DEPS/fixtures/middlebury --points 30 --seed 7|configs/perception-xfeat.yml|--min within_5px=@STEREO_MIN@"
   "object-level|--suite configs/eval/object-level.yml --limit 9|configs/perception.yml|--min intent=@OBJECT_MIN@"
 )
-# Floors: measured on these cases, minus the margin (noted per line).
-HOMOGRAPHY_MIN=0.80   # measured: see configs/eval/README.md, "The accuracy gate"
-STEREO_MIN=0.60
-OBJECT_MIN=0.44
+# Floors: what this code measured on exactly these cases (2-core CPU; configs/eval/README.md,
+# "The accuracy gate"), minus a margin of about 3 cases per gate.
+HOMOGRAPHY_MIN=0.80   # measured 32/36 = 0.889 of points within 5 px (xfeat)
+STEREO_MIN=0.53       # measured 19/30 = 0.633 within 5 px (xfeat)
+OBJECT_MIN=0.55       # measured 7/9 = 0.778 intent (weight-free default), margin 2 cases
 
 failed=0
 for gate in "${GATES[@]}"; do

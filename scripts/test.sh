@@ -13,3 +13,5 @@ for f in dataflow.yml configs/*.yml; do
 done
 echo "[test] cargo test"
 cargo test --release --workspace
+echo "[test] grounding accuracy gate"
+"$GAZE2ACT_ROOT/scripts/accuracy-gate.sh"
