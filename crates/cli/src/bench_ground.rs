@@ -11,7 +11,7 @@ use gaze2act_perception::{Grounder, PerceptionConfig};
 use gaze2act_sim::{SceneConfig, SimScene};
 use image::RgbImage;
 
-use crate::bench_timing::{report, time_stage};
+use crate::bench_timing::time_stage;
 
 #[derive(Args)]
 pub struct GroundBenchArgs {
@@ -39,6 +39,7 @@ pub struct GroundBenchArgs {
 
 pub fn run(args: GroundBenchArgs) -> Result<()> {
     let config = PerceptionConfig::from_optional_file(args.config.as_deref())?;
+    let config_grounding = config.grounding.clone();
     let grounder = Grounder::new(config.grounding)?;
     let (ego, gaze, robot) = match (&args.ego, &args.robot, &args.gaze) {
         (Some(e), Some(r), Some(g)) => {
@@ -69,16 +70,58 @@ pub fn run(args: GroundBenchArgs) -> Result<()> {
         first.tie_break.describe()
     );
     let _ = grounder.ground(&ego, gaze, &robot)?;
-    let mut failed = None;
-    let timing = time_stage("ground", size, args.iters.max(1), || {
+    let iters = args.iters.max(1);
+    let mut failed: Option<anyhow::Error> = None;
+    let mut timings = vec![time_stage("ground", size, iters, || {
         if let Err(e) = grounder.ground(&ego, gaze, &robot) {
-            failed = Some(e);
+            failed = Some(e.into());
         }
-    });
+    })];
+    if grounder.has_matcher() {
+        // The stages a node can split: the robot frame's matcher features (kept ready between
+        // triggers), the grounding with them ready, and appearance alone (no matcher).
+        timings.push(time_stage("robot matcher features", size, iters, || {
+            if let Err(e) = grounder.prepare_matches(&robot) {
+                failed = Some(e.into());
+            }
+        }));
+        let prepared = grounder.prepare_matches(&robot)?;
+        timings.push(time_stage(
+            "ground, robot features ready",
+            size,
+            iters,
+            || {
+                if let Err(e) = grounder.ground_with_matches(&ego, gaze, &robot, prepared.as_ref())
+                {
+                    failed = Some(e.into());
+                }
+            },
+        ));
+        let mut appearance = config_grounding.clone();
+        appearance.matcher = Default::default();
+        let appearance = Grounder::new(appearance)?;
+        timings.push(time_stage(
+            "appearance only (no matcher)",
+            size,
+            iters,
+            || {
+                if let Err(e) = appearance.ground(&ego, gaze, &robot) {
+                    failed = Some(e.into());
+                }
+            },
+        ));
+    }
     if let Some(e) = failed {
         bail!("grounding failed while timing: {e}");
     }
-    report(&timing);
+    eprintln!(
+        "threads: {}; {}",
+        tch::get_num_threads(),
+        crate::bench_cmd::machine()
+    );
+    for t in &timings {
+        println!("{}", t.json_line());
+    }
     Ok(())
 }
 

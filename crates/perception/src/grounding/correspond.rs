@@ -30,7 +30,9 @@ pub struct CorrespondenceConfig {
     pub inlier_tol_frac: f32,
     /// RANSAC samples per rotation. Default 300.
     pub ransac_iters: usize,
-    /// Fewest inliers for the view-to-view map to count. Default 10.
+    /// Fewest inliers for the view-to-view map to count. Default 30: four rotations times
+    /// RANSAC find a chance homography through 10–20 of a few dozen loose matches (seen on the
+    /// simulator's low-texture views), while real views that match give 100 or more.
     pub min_inliers: usize,
     /// … and fewest as a fraction of the matches. Default 0.3.
     pub min_inlier_ratio: f32,
@@ -52,7 +54,7 @@ impl Default for CorrespondenceConfig {
             rotations: vec![0, 90, 180, 270],
             inlier_tol_frac: 0.012,
             ransac_iters: 300,
-            min_inliers: 10,
+            min_inliers: 30,
             min_inlier_ratio: 0.3,
             local_matches: 12,
             local_radius_frac: 0.15,
@@ -100,6 +102,18 @@ pub struct ViewMatches {
 impl ViewMatches {
     pub fn inlier_count(&self) -> usize {
         self.inliers.iter().filter(|&&i| i).count()
+    }
+
+    /// Inliers whose ego end is on `ego_mask` and robot end on `robot_mask`: the support the
+    /// gazed object's matches give a robot region.
+    pub fn support(&self, ego_mask: &crate::Mask, robot_mask: &crate::Mask) -> usize {
+        self.matches
+            .iter()
+            .zip(&self.inliers)
+            .filter(|(m, i)| {
+                **i && ego_mask.contains_point(m.ego) && robot_mask.contains_point(m.robot)
+            })
+            .count()
     }
 
     /// Whether one view-to-view map explains enough of the matches to be trusted.
@@ -273,6 +287,7 @@ pub fn match_views(
     ego: &RgbImage,
     robot: &PreparedImage,
     config: &CorrespondenceConfig,
+    first: Option<u32>,
 ) -> Result<ViewMatches, PerceptionError> {
     let diagonal = (robot.width as f32).hypot(robot.height as f32);
     let tol = config.inlier_tol_frac * diagonal;
@@ -290,14 +305,20 @@ pub fn match_views(
             })
             .collect())
     };
-    // Rotations by their coarse score, best first (one rotation: no search).
+    // Rotations by their coarse score, best first (one rotation: no search). `first` (the
+    // last grounding's rotation: an operator stays where they stand) is tried first, and a
+    // coarse score that alone clears `min_inliers` ends the search.
     let mut scores: Vec<(u32, f32)> = Vec::with_capacity(config.rotations.len());
     if config.rotations.len() > 1 {
+        let mut rotations = config.rotations.clone();
+        if let Some(i) = rotations.iter().position(|&r| Some(r) == first) {
+            rotations[..=i].rotate_right(1);
+        }
         // The coarse ego side (fewer keypoints, half the resolution) against the full robot
         // side, matched by LightGlue: its confidences keep the wrong rotations' chance matches
         // low, which mutual nearest neighbours do not. A looser tolerance, so the right
         // rotation is not lost to the coarse keypoints' spread.
-        for &r in &config.rotations {
+        for r in rotations {
             let matches: Vec<Correspondence> =
                 rotated_matches(r, Detail::Coarse, Matching::Refined)?;
             let (_, _, score) = robust_homography(&matches, 2.0 * tol, config.ransac_iters);
@@ -307,6 +328,9 @@ pub fn match_views(
                 matches.len()
             );
             scores.push((r, score));
+            if score >= config.min_inliers as f32 {
+                break;
+            }
         }
     } else {
         scores.push((config.rotations[0], 0.0));

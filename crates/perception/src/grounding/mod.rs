@@ -39,6 +39,9 @@ pub struct Grounder {
     segmenter: Box<dyn Segmenter>,
     /// Sparse matches between the views (`matcher:`), when configured.
     matcher: Option<Box<dyn Matcher>>,
+    /// The ego rotation of the last trusted view map (`u32::MAX`: none yet), tried first next
+    /// time: the operator rarely moves between triggers.
+    last_rotation: std::sync::atomic::AtomicU32,
 }
 
 /// A robot-view candidate with what matching needs of it.
@@ -208,6 +211,7 @@ impl Grounder {
             features,
             segmenter,
             matcher,
+            last_rotation: std::sync::atomic::AtomicU32::new(u32::MAX),
         })
     }
 
@@ -340,16 +344,13 @@ impl Grounder {
         robot: &RgbImage,
         prepared: Option<&PreparedImage>,
     ) -> Result<Grounding, PerceptionError> {
-        let appearance = self.ground_appearance(ego, gaze, robot);
         let Some(matcher) = &self.matcher else {
-            return appearance;
+            return self.ground_appearance(ego, gaze, robot);
         };
         // Bad input fails the same way with and without a matcher.
-        if let Err(e @ (PerceptionError::EmptyImage { .. } | PerceptionError::GazeOutside { .. })) =
-            appearance
-        {
-            return Err(e);
-        }
+        non_empty("ego", ego)?;
+        check_gaze(ego, gaze)?;
+        non_empty("robot", robot)?;
         if let Some(p) = prepared {
             if (p.width, p.height) != robot.dimensions() {
                 return Err(PerceptionError::Invalid {
@@ -373,20 +374,36 @@ impl Grounder {
                 &owned
             }
         };
+        use std::sync::atomic::Ordering::Relaxed;
+        let last = self.last_rotation.load(Relaxed);
         let view = correspond::match_views(
             matcher.as_ref(),
             ego,
             robot_matches,
             &self.config.correspondence,
+            (last != u32::MAX).then_some(last),
         )?;
-        let out = match appearance {
-            Ok(g) => self.apply_matches(ego, gaze, robot, &view, g)?,
-            // Appearance found nothing (no segment, no object-sized region): the matches alone
-            // may still say where the gaze is.
-            Err(e) => match self.ground_from_matches(ego, gaze, robot, &view)? {
-                Some(g) => g,
-                None => return Err(e),
-            },
+        if view.reliable(&self.config.correspondence) {
+            self.last_rotation.store(view.rotation_deg, Relaxed);
+        }
+        // A trusted view-to-view map is direct evidence of where the gazed point is (look-alikes
+        // included): the matches ground alone. Otherwise appearance and the scene layout decide,
+        // and the summary keeps what the matches said.
+        let out = match self.ground_from_matches(ego, gaze, robot, &view)? {
+            Some(g) => g,
+            None => {
+                let mut g = self.ground_appearance(ego, gaze, robot)?;
+                g.correspondence = Some(CorrespondenceSummary {
+                    rotation_deg: view.rotation_deg,
+                    matches: view.matches.len(),
+                    inliers: view.inlier_count(),
+                    reliable: view.reliable(&self.config.correspondence),
+                    transferred: None,
+                    local_matches: 0,
+                    support: view.support(&g.reference, &g.mask),
+                });
+                g
+            }
         };
         tracing::debug!(
             "correspondences: {:?} ({:.1?})",
@@ -714,63 +731,6 @@ impl Grounder {
             })
     }
 
-    /// Where the sparse matches carry the gaze decides `p_t` and, when it lands on another
-    /// whole object than appearance chose, the object: a trusted view-to-view map is direct
-    /// evidence of where the gazed point is, which appearance alone (look-alikes) is not.
-    fn apply_matches(
-        &self,
-        ego: &RgbImage,
-        gaze: PixelPoint,
-        robot: &RgbImage,
-        matches: &ViewMatches,
-        mut g: Grounding,
-    ) -> Result<Grounding, PerceptionError> {
-        let config = &self.config.correspondence;
-        let reliable = matches.reliable(config);
-        let transfer = self.transfer_gaze(ego, gaze, robot, matches);
-        let mut summary = CorrespondenceSummary {
-            rotation_deg: matches.rotation_deg,
-            matches: matches.matches.len(),
-            inliers: matches.inlier_count(),
-            reliable,
-            transferred: transfer.map(|t| t.point),
-            local_matches: transfer.map_or(0, |t| t.local_matches),
-            support: 0,
-        };
-        if let Some(t) = transfer {
-            // A trusted map is direct evidence of where the gazed point is: `p_t` goes there,
-            // and the mask with it when appearance chose another region.
-            if !g.mask.contains_point(t.point) {
-                if let (Some((i, mask)), _) = self.region_at(robot, t.point)? {
-                    if let Some(bbox) = mask.bbox() {
-                        g.mask = mask;
-                        g.bbox = bbox;
-                        g.tie_break = TieBreak::Correspondence {
-                            chosen: i,
-                            inliers: summary.inliers,
-                            local_matches: t.local_matches,
-                            rotation_deg: matches.rotation_deg,
-                        };
-                    }
-                }
-            }
-            g.point = t.point;
-            g.point_in_mask = g.mask.contains_point(g.point);
-            g.ambiguous = false;
-            g.reason = None;
-        }
-        summary.support = matches
-            .matches
-            .iter()
-            .zip(&matches.inliers)
-            .filter(|(m, i)| {
-                **i && g.reference.contains_point(m.ego) && g.mask.contains_point(m.robot)
-            })
-            .count();
-        g.correspondence = Some(summary);
-        Ok(g)
-    }
-
     /// The gaze carried into the robot view by trusted matches, refined to the pixel.
     fn transfer_gaze(
         &self,
@@ -803,9 +763,9 @@ impl Grounder {
         t.point.pixel_in(robot.width(), robot.height()).map(|_| t)
     }
 
-    /// A grounding from the matches alone, for when appearance found nothing: the smallest
-    /// whole object (else candidate) holding the carried gaze. `None` without a trusted map or
-    /// a candidate there.
+    /// A grounding from trusted matches alone: `p_t` where they carry the gaze, the smallest
+    /// whole object holding it (else the finest segment there). `None` without a trusted map
+    /// or a segment at the point.
     fn ground_from_matches(
         &self,
         ego: &RgbImage,
@@ -816,6 +776,7 @@ impl Grounder {
         let Some(t) = self.transfer_gaze(ego, gaze, robot, matches) else {
             return Ok(None);
         };
+        let started = std::time::Instant::now();
         let (Some((i, mask)), candidates) = self.region_at(robot, t.point)? else {
             return Ok(None);
         };
@@ -827,6 +788,10 @@ impl Grounder {
             .at_point(ego, gaze)?
             .pop()
             .unwrap_or_else(|| Mask::new(ego.width(), ego.height()));
+        tracing::debug!(
+            "matches ground: robot region and ego reference {:.1?}",
+            started.elapsed()
+        );
         let inliers = matches.inlier_count();
         let summary = CorrespondenceSummary {
             rotation_deg: matches.rotation_deg,
@@ -851,7 +816,8 @@ impl Grounder {
             point_in_mask: true,
             // The share of the matches one map explains: how far the map is to be trusted.
             score: inliers as f32 / matches.matches.len().max(1) as f32,
-            margin: 1.0,
+            // No runner-up is scored: the margin is the score itself.
+            margin: inliers as f32 / matches.matches.len().max(1) as f32,
             ambiguous: false,
             reason: None,
             tie_break: TieBreak::Correspondence {
