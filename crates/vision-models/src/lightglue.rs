@@ -581,12 +581,11 @@ fn filter_matches(scores: &Tensor, threshold: f64) -> (Tensor, Tensor, Tensor) {
 /// renaming of checkpoints saved before its layers were grouped.
 fn legacy_key(key: &str) -> String {
     for block in ["self_attn", "cross_attn"] {
-        if let Some(rest) = key.strip_prefix(block).and_then(|r| r.strip_prefix('.')) {
-            if let Some((layer, tail)) = rest.split_once('.') {
-                if layer.parse::<usize>().is_ok() {
-                    return format!("transformers.{layer}.{block}.{tail}");
-                }
-            }
+        if let Some(rest) = key.strip_prefix(block).and_then(|r| r.strip_prefix('.'))
+            && let Some((layer, tail)) = rest.split_once('.')
+            && layer.parse::<usize>().is_ok()
+        {
+            return format!("transformers.{layer}.{block}.{tail}");
         }
     }
     key.to_string()

@@ -351,19 +351,19 @@ impl Grounder {
         non_empty("ego", ego)?;
         check_gaze(ego, gaze)?;
         non_empty("robot", robot)?;
-        if let Some(p) = prepared {
-            if (p.width, p.height) != robot.dimensions() {
-                return Err(PerceptionError::Invalid {
-                    what: "prepared robot matches",
-                    reason: format!(
-                        "prepared for {}×{} but the robot image is {}×{}",
-                        p.width,
-                        p.height,
-                        robot.width(),
-                        robot.height()
-                    ),
-                });
-            }
+        if let Some(p) = prepared
+            && (p.width, p.height) != robot.dimensions()
+        {
+            return Err(PerceptionError::Invalid {
+                what: "prepared robot matches",
+                reason: format!(
+                    "prepared for {}×{} but the robot image is {}×{}",
+                    p.width,
+                    p.height,
+                    robot.width(),
+                    robot.height()
+                ),
+            });
         }
         let started = std::time::Instant::now();
         let owned;
@@ -744,21 +744,19 @@ impl Grounder {
             return None;
         }
         let mut t = matches.transfer(gaze, ego.width().max(ego.height()) as f32, config)?;
-        if config.refine_radius_px > 0 {
-            if let Some(j) = t.jacobian {
-                let refined = correspond::refine_point(
-                    &image::imageops::grayscale(ego),
-                    gaze,
-                    j,
-                    &image::imageops::grayscale(robot),
-                    t.point,
-                    config.refine_radius_px as i32,
-                    self.config.refine_min_zncc,
-                );
-                if let Some(p) = refined {
-                    t.point = p;
-                }
-            }
+        if config.refine_radius_px > 0
+            && let Some(j) = t.jacobian
+            && let Some(p) = correspond::refine_point(
+                &image::imageops::grayscale(ego),
+                gaze,
+                j,
+                &image::imageops::grayscale(robot),
+                t.point,
+                config.refine_radius_px as i32,
+                self.config.refine_min_zncc,
+            )
+        {
+            t.point = p;
         }
         t.point.pixel_in(robot.width(), robot.height()).map(|_| t)
     }

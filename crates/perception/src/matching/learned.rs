@@ -55,8 +55,8 @@ impl Default for LearnedMatcherConfig {
 }
 
 enum Detector {
-    XFeat(xfeat::XFeat),
-    Aliked(aliked::Aliked),
+    XFeat(Box<xfeat::XFeat>),
+    Aliked(Box<aliked::Aliked>),
 }
 
 /// Keypoints (full-image pixels, pixel centres at integers) and descriptors of one image, on
@@ -161,7 +161,7 @@ impl LearnedMatcher {
         let detector = xfeat::XFeat::load(&detector, device).map_err(|e| backend_error(name, e))?;
         Self::with(
             name,
-            Detector::XFeat(detector),
+            Detector::XFeat(Box::new(detector)),
             lightglue::Config::lighterglue_xfeat(),
             config,
             device,
@@ -183,7 +183,7 @@ impl LearnedMatcher {
             aliked::Aliked::load(&detector, device).map_err(|e| backend_error(name, e))?;
         Self::with(
             name,
-            Detector::Aliked(detector),
+            Detector::Aliked(Box::new(detector)),
             lightglue::Config::aliked(),
             config,
             device,
