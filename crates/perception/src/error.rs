@@ -39,3 +39,13 @@ pub enum PerceptionError {
     #[error("backend `{backend}`: {reason}")]
     Backend { backend: String, reason: String },
 }
+
+impl PerceptionError {
+    /// A learned backend's error (crates/vision-models), named by the backend.
+    pub fn backend(backend: &str, e: gaze2act_vision_models::VisionError) -> Self {
+        Self::Backend {
+            backend: backend.to_owned(),
+            reason: e.to_string(),
+        }
+    }
+}

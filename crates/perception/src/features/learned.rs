@@ -5,7 +5,7 @@
 use std::path::PathBuf;
 use std::sync::Mutex;
 
-use gaze2act_vision_models::{DeviceChoice, VisionError, dinov3, xfeat};
+use gaze2act_vision_models::{DeviceChoice, dinov3, xfeat};
 use image::RgbImage;
 use serde::{Deserialize, Serialize};
 use tch::{Device, Kind, Tensor};
@@ -88,13 +88,6 @@ impl Default for XfeatFeaturesConfig {
     }
 }
 
-fn backend_error(name: &str, e: VisionError) -> PerceptionError {
-    PerceptionError::Backend {
-        backend: name.to_owned(),
-        reason: e.to_string(),
-    }
-}
-
 /// DINOv3 patch features.
 pub struct Dinov3Features {
     // tch modules are Send but not Sync; extraction is serialised.
@@ -108,11 +101,14 @@ pub struct Dinov3Features {
 impl Dinov3Features {
     pub fn new(config: &Dinov3FeaturesConfig) -> Result<Self, PerceptionError> {
         let name = "dinov3";
-        let device = config.device.device().map_err(|e| backend_error(name, e))?;
+        let device = config
+            .device
+            .device()
+            .map_err(|e| PerceptionError::backend(name, e))?;
         let arch = match &config.config_json {
             Some(path) => {
                 dinov3::Config::from_json_file(&gaze2act_vision_models::weights::resolve(path))
-                    .map_err(|e| backend_error(name, e))?
+                    .map_err(|e| PerceptionError::backend(name, e))?
             }
             None => config.model.config(),
         };
@@ -134,8 +130,8 @@ impl Dinov3Features {
             )));
         }
         let path = gaze2act_vision_models::weights::resolve(&config.weights);
-        let model =
-            dinov3::DinoV3::load(&path, &arch, device).map_err(|e| backend_error(name, e))?;
+        let model = dinov3::DinoV3::load(&path, &arch, device)
+            .map_err(|e| PerceptionError::backend(name, e))?;
         Ok(Self {
             model: Mutex::new(model),
             layers,
@@ -167,7 +163,7 @@ impl FeatureExtractor for Dinov3Features {
                 let pixels = dinov3::preprocess(&input, self.device);
                 let dense = model
                     .dense_features(&pixels, &self.layers)
-                    .map_err(|e| backend_error("dinov3", e))?;
+                    .map_err(|e| PerceptionError::backend("dinov3", e))?;
                 Ok(to_map(&dense, (w, h)))
             })
             .collect()
@@ -184,7 +180,10 @@ pub struct XfeatFeatures {
 impl XfeatFeatures {
     pub fn new(config: &XfeatFeaturesConfig) -> Result<Self, PerceptionError> {
         let name = "xfeat";
-        let device = config.device.device().map_err(|e| backend_error(name, e))?;
+        let device = config
+            .device
+            .device()
+            .map_err(|e| PerceptionError::backend(name, e))?;
         if config.max_side < 32 {
             return Err(PerceptionError::Config(format!(
                 "features.max_side = {} must be at least 32",
@@ -195,7 +194,8 @@ impl XfeatFeatures {
         if let Some(w) = &config.weights {
             c.weights = w.clone();
         }
-        let model = xfeat::XFeat::load(&c, device).map_err(|e| backend_error(name, e))?;
+        let model =
+            xfeat::XFeat::load(&c, device).map_err(|e| PerceptionError::backend(name, e))?;
         Ok(Self {
             model: Mutex::new(model),
             max_side: config.max_side,
@@ -231,7 +231,7 @@ impl FeatureExtractor for XfeatFeatures {
                 };
                 let tensor = gaze2act_vision_models::image::rgb_to_tensor(&input, self.device);
                 let out = tch::no_grad(|| model.forward(&tensor))
-                    .map_err(|e| backend_error("xfeat", e))?;
+                    .map_err(|e| PerceptionError::backend("xfeat", e))?;
                 let feats = out.feats.to_kind(Kind::Float);
                 let norm = feats
                     .norm_scalaropt_dim(2.0, [1i64].as_slice(), true)

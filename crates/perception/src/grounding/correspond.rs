@@ -15,7 +15,7 @@ use serde::{Deserialize, Serialize};
 
 use super::transfer::{Affine, Homography, PlaneMap};
 use crate::PerceptionError;
-use crate::matching::{Correspondence, Detail, Matcher, Matching, PreparedImage};
+use crate::matching::{Correspondence, Detail, Matcher, PreparedImage};
 
 /// `correspondence:` in the grounding config. Every key has a default; the thresholds are in
 /// image-relative units, the confidences on the matcher's own scale.
@@ -291,20 +291,18 @@ pub fn match_views(
 ) -> Result<ViewMatches, PerceptionError> {
     let diagonal = (robot.width as f32).hypot(robot.height as f32);
     let tol = config.inlier_tol_frac * diagonal;
-    let rotated_matches = |rotation: u32,
-                           detail: Detail,
-                           how: Matching|
-     -> Result<Vec<Correspondence>, PerceptionError> {
-        let prepared = matcher.prepare(&rotate(ego, rotation), detail)?;
-        Ok(matcher
-            .correspond(&prepared, robot, how)?
-            .into_iter()
-            .map(|m| Correspondence {
-                ego: unrotate(m.ego, rotation, ego.width(), ego.height()),
-                ..m
-            })
-            .collect())
-    };
+    let rotated_matches =
+        |rotation: u32, detail: Detail| -> Result<Vec<Correspondence>, PerceptionError> {
+            let prepared = matcher.prepare(&rotate(ego, rotation), detail)?;
+            Ok(matcher
+                .correspond(&prepared, robot)?
+                .into_iter()
+                .map(|m| Correspondence {
+                    ego: unrotate(m.ego, rotation, ego.width(), ego.height()),
+                    ..m
+                })
+                .collect())
+        };
     // Rotations by their coarse score, best first (one rotation: no search). `first` (the
     // last grounding's rotation: an operator stays where they stand) is tried first, and a
     // coarse score that alone clears `min_inliers` ends the search.
@@ -319,8 +317,7 @@ pub fn match_views(
         // low, which mutual nearest neighbours do not. A looser tolerance, so the right
         // rotation is not lost to the coarse keypoints' spread.
         for r in rotations {
-            let matches: Vec<Correspondence> =
-                rotated_matches(r, Detail::Coarse, Matching::Refined)?;
+            let matches: Vec<Correspondence> = rotated_matches(r, Detail::Coarse)?;
             let (_, _, score) = robust_homography(&matches, 2.0 * tol, config.ransac_iters);
             tracing::debug!(
                 "{}: rotation {r}°: {} coarse matches, inlier weight {score:.1}",
@@ -341,11 +338,10 @@ pub fn match_views(
     // (a close coarse call), keeping whichever explains more.
     let mut best: Option<ViewMatches> = None;
     for &(rotation, _) in order.iter().take(2) {
-        let matches: Vec<Correspondence> =
-            rotated_matches(rotation, Detail::Full, Matching::Refined)?
-                .into_iter()
-                .filter(|m| m.confidence >= matcher.min_confidence())
-                .collect();
+        let matches: Vec<Correspondence> = rotated_matches(rotation, Detail::Full)?
+            .into_iter()
+            .filter(|m| m.confidence >= matcher.min_confidence())
+            .collect();
         let (homography, inliers, _) = robust_homography(&matches, tol, config.ransac_iters);
         let view = ViewMatches {
             rotation_deg: rotation,

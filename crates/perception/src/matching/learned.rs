@@ -6,12 +6,12 @@ use std::sync::Mutex;
 
 use gaze2act_messages::PixelPoint;
 use gaze2act_vision_models::lightglue::{self, KeypointSet, LightGlue};
-use gaze2act_vision_models::{DeviceChoice, VisionError, aliked, xfeat};
+use gaze2act_vision_models::{DeviceChoice, aliked, xfeat};
 use image::RgbImage;
 use serde::{Deserialize, Serialize};
 use tch::{Device, Kind, Tensor};
 
-use super::{Correspondence, Detail, Matcher, Matching, PreparedImage};
+use super::{Correspondence, Detail, Matcher, PreparedImage};
 use crate::PerceptionError;
 
 /// Settings of a learned matcher (`matcher: {backend: xfeat, …}`). Every key has a default.
@@ -97,34 +97,6 @@ fn point(k: &Keypoints, i: i64) -> PixelPoint {
     }
 }
 
-/// Mutual nearest neighbours by descriptor cosine between `e` and the `keep` strongest of `r`;
-/// the confidence is the cosine (above 0.82, XFeat's own threshold for its MNN matching).
-fn mutual_nearest(e: &Keypoints, r: &Keypoints, keep: i64, device: Device) -> Vec<Correspondence> {
-    let (_, de) = e.tensors(device);
-    let (_, dr) = r.tensors(device);
-    let dr = dr.narrow(0, 0, keep.min(r.count()));
-    if e.count() == 0 || dr.size()[0] == 0 {
-        return Vec::new();
-    }
-    let sim = de.matmul(&dr.transpose(0, 1));
-    let (best, m01) = sim.max_dim(1, false);
-    let (_, m10) = sim.max_dim(0, false);
-    let mutual = m10
-        .index_select(0, &m01)
-        .eq_tensor(&Tensor::arange(e.count(), (Kind::Int64, device)));
-    let m01 = Vec::<i64>::try_from(m01.to_device(Device::Cpu)).unwrap_or_default();
-    let best = host_floats(&best);
-    let mutual = Vec::<bool>::try_from(mutual.to_device(Device::Cpu)).unwrap_or_default();
-    (0..e.count())
-        .filter(|&i| mutual[i as usize] && best[i as usize] > 0.82)
-        .map(|i| Correspondence {
-            ego: point(e, i),
-            robot: point(r, m01[i as usize]),
-            confidence: best[i as usize],
-        })
-        .collect()
-}
-
 fn host_floats(t: &Tensor) -> Vec<f32> {
     Vec::<f32>::try_from(t.to_kind(Kind::Float).to_device(Device::Cpu).flatten(0, -1))
         .unwrap_or_default()
@@ -140,17 +112,13 @@ pub struct LearnedMatcher {
     device: Device,
 }
 
-fn backend_error(name: &str, e: VisionError) -> PerceptionError {
-    PerceptionError::Backend {
-        backend: name.to_owned(),
-        reason: e.to_string(),
-    }
-}
-
 impl LearnedMatcher {
     pub fn xfeat(config: &LearnedMatcherConfig) -> Result<Self, PerceptionError> {
         let name = "xfeat";
-        let device = config.device.device().map_err(|e| backend_error(name, e))?;
+        let device = config
+            .device
+            .device()
+            .map_err(|e| PerceptionError::backend(name, e))?;
         let mut detector = xfeat::Config {
             top_k: config.max_keypoints,
             ..Default::default()
@@ -158,7 +126,8 @@ impl LearnedMatcher {
         if let Some(w) = &config.detector_weights {
             detector.weights = w.clone();
         }
-        let detector = xfeat::XFeat::load(&detector, device).map_err(|e| backend_error(name, e))?;
+        let detector =
+            xfeat::XFeat::load(&detector, device).map_err(|e| PerceptionError::backend(name, e))?;
         Self::with(
             name,
             Detector::XFeat(Box::new(detector)),
@@ -170,7 +139,10 @@ impl LearnedMatcher {
 
     pub fn aliked(config: &LearnedMatcherConfig) -> Result<Self, PerceptionError> {
         let name = "lightglue-aliked";
-        let device = config.device.device().map_err(|e| backend_error(name, e))?;
+        let device = config
+            .device
+            .device()
+            .map_err(|e| PerceptionError::backend(name, e))?;
         // The rotation-robust variant: views across the table are turned by up to 180°.
         let mut detector = aliked::Config::aliked_n16rot();
         detector.max_num_keypoints = config.max_keypoints as i64;
@@ -179,8 +151,8 @@ impl LearnedMatcher {
         if let Some(w) = &config.detector_weights {
             detector.weights = Some(w.clone());
         }
-        let detector =
-            aliked::Aliked::load(&detector, device).map_err(|e| backend_error(name, e))?;
+        let detector = aliked::Aliked::load(&detector, device)
+            .map_err(|e| PerceptionError::backend(name, e))?;
         Self::with(
             name,
             Detector::Aliked(Box::new(detector)),
@@ -212,7 +184,7 @@ impl LearnedMatcher {
                 "matcher {name}: max_keypoints must be ≥ 1 and max_side_px ≥ 64"
             )));
         }
-        let glue = LightGlue::load(&glue, device).map_err(|e| backend_error(name, e))?;
+        let glue = LightGlue::load(&glue, device).map_err(|e| PerceptionError::backend(name, e))?;
         Ok(Self {
             name,
             detector: Mutex::new(detector),
@@ -254,13 +226,13 @@ impl LearnedMatcher {
             Detector::XFeat(x) => {
                 let f = x
                     .detect_and_compute(&tensor)
-                    .map_err(|e| backend_error(self.name, e))?;
+                    .map_err(|e| PerceptionError::backend(self.name, e))?;
                 (f.keypoints, f.scores, f.descriptors)
             }
             Detector::Aliked(a) => {
                 let f = a
                     .extract(&tensor)
-                    .map_err(|e| backend_error(self.name, e))?;
+                    .map_err(|e| PerceptionError::backend(self.name, e))?;
                 (f.keypoints, f.scores, f.descriptors)
             }
         };
@@ -333,7 +305,6 @@ impl Matcher for LearnedMatcher {
         &self,
         ego: &PreparedImage,
         robot: &PreparedImage,
-        how: Matching,
     ) -> Result<Vec<Correspondence>, PerceptionError> {
         let (Some(e), Some(r)) = (
             ego.inner.downcast_ref::<Keypoints>(),
@@ -344,11 +315,6 @@ impl Matcher for LearnedMatcher {
                 reason: "images prepared by another matcher".into(),
             });
         };
-        if how == Matching::Nearest {
-            // The robot side at the ego side's keypoint budget, ×2 (it covers the whole view).
-            let keep = (2 * e.count()).max(16);
-            return Ok(mutual_nearest(e, r, keep, self.device));
-        }
         let (ke, de) = e.tensors(self.device);
         let (kr, dr) = r.tensors(self.device);
         let glue = self.glue.lock().unwrap_or_else(|p| p.into_inner());
@@ -366,7 +332,7 @@ impl Matcher for LearnedMatcher {
                 },
             )
         })
-        .map_err(|e| backend_error(self.name, e))?;
+        .map_err(|e| PerceptionError::backend(self.name, e))?;
         let pairs = Vec::<i64>::try_from(matches.matches.to_device(Device::Cpu).flatten(0, -1))
             .unwrap_or_default();
         let conf = host_floats(&matches.scores);

@@ -56,16 +56,6 @@ pub enum Detail {
     Coarse,
 }
 
-/// How two prepared images are matched.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Matching {
-    /// The backend's matcher (LightGlue): the matches the grounding uses.
-    Refined,
-    /// Mutual nearest neighbours of the descriptors: cheap, for comparing rotations. A robot
-    /// image prepared at full detail is matched through its strongest keypoints only.
-    Nearest,
-}
-
 /// A sparse matcher.
 pub trait Matcher: Send + Sync {
     /// Name for logs and errors, e.g. `xfeat`.
@@ -74,12 +64,11 @@ pub trait Matcher: Send + Sync {
     /// Keypoints and descriptors of one image.
     fn prepare(&self, image: &RgbImage, detail: Detail) -> Result<PreparedImage, PerceptionError>;
 
-    /// Matches between a prepared ego image and a prepared robot image.
+    /// Matches between a prepared ego image and a prepared robot image (any detail of each).
     fn correspond(
         &self,
         ego: &PreparedImage,
         robot: &PreparedImage,
-        how: Matching,
     ) -> Result<Vec<Correspondence>, PerceptionError>;
 
     /// Matches below this confidence are not used. The backend sets the scale.
