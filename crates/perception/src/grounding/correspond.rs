@@ -44,7 +44,10 @@ pub struct CorrespondenceConfig {
     /// Default 4.
     pub min_local_matches: usize,
     /// The carried point is refined by correlating the ego patch, warped into the robot
-    /// view's geometry, within this many robot pixels of it (0: no refinement). Default 6.
+    /// view's geometry, within this many robot pixels of it (0: no refinement). Default 24:
+    /// off the matches' plane (a depth step near the gaze) the local map is off by tens of
+    /// pixels, and the patch still finds the point (Middlebury: 70 → 78 of 100 within 5 px
+    /// against a radius of 6).
     pub refine_radius_px: u32,
 }
 
@@ -59,7 +62,7 @@ impl Default for CorrespondenceConfig {
             local_matches: 12,
             local_radius_frac: 0.15,
             min_local_matches: 4,
-            refine_radius_px: 6,
+            refine_radius_px: 24,
         }
     }
 }
@@ -124,12 +127,18 @@ impl ViewMatches {
             && n as f32 >= config.min_inlier_ratio * self.matches.len() as f32
     }
 
-    /// The gaze carried into the robot view: a local map of the inliers nearest it (affine,
-    /// a homography with 8 or more), else the global homography. `None` without a map.
+    /// The gaze carried into the robot view: a local map of the matches nearest it, else the
+    /// global homography. `None` without a trusted map.
+    ///
+    /// The local map is fitted robustly to every match near the gaze, not only the global map's
+    /// inliers: where the scene is not one plane (depth steps in a stereo pair, objects standing
+    /// on a table) the global map's inliers lie on its dominant plane, and the matches that
+    /// carry the gaze are its outliers.
     pub fn transfer(
         &self,
         gaze: PixelPoint,
         ego_side: f32,
+        robot_diagonal: f32,
         config: &CorrespondenceConfig,
     ) -> Option<Transferred> {
         let global = self.homography.as_ref()?;
@@ -137,25 +146,17 @@ impl ViewMatches {
         let mut near: Vec<(f32, &Correspondence)> = self
             .matches
             .iter()
-            .zip(&self.inliers)
-            .filter(|(_, inlier)| **inlier)
-            .map(|(m, _)| (dist(m.ego, gaze), m))
+            .map(|m| (dist(m.ego, gaze), m))
             .filter(|(d, _)| *d <= radius)
             .collect();
         near.sort_by(|a, b| a.0.total_cmp(&b.0));
-        near.truncate(config.local_matches);
-        let pairs: Vec<(PixelPoint, PixelPoint)> =
-            near.iter().map(|(_, m)| (m.ego, m.robot)).collect();
-        let local: Option<(PixelPoint, Option<[[f32; 2]; 2]>)> = if pairs.len() >= 8 {
-            Homography::fit(&pairs).map(|h| (h.apply(gaze), h.jacobian(gaze)))
-        } else if pairs.len() >= config.min_local_matches {
-            Affine::fit(&pairs).map(|a| (a.apply(gaze), a.jacobian(gaze)))
-        } else {
-            None
-        };
+        near.truncate(LOCAL_POOL * config.local_matches);
+        let tol = LOCAL_TOL * config.inlier_tol_frac * robot_diagonal;
         let global_point = global.apply(gaze);
-        let (point, jacobian, local_matches) = match local {
-            Some((p, j)) if p.u.is_finite() && p.v.is_finite() => (p, j, pairs.len()),
+        let (point, jacobian, local_matches) = match local_map(&near, gaze, tol, config) {
+            Some(m) if m.point.u.is_finite() && m.point.v.is_finite() => {
+                (m.point, m.jacobian, m.matches)
+            }
             _ => (global_point, global.jacobian(gaze), 0),
         };
         (point.u.is_finite() && point.v.is_finite()).then_some(Transferred {
@@ -165,6 +166,102 @@ impl ViewMatches {
             jacobian,
         })
     }
+}
+
+/// The local pool holds at most this many times `local_matches` matches nearest the gaze.
+const LOCAL_POOL: usize = 3;
+/// Local inliers are within this fraction of the global inlier tolerance: a local map is
+/// close to exact.
+const LOCAL_TOL: f32 = 0.5;
+/// Minimal samples are drawn among this many matches nearest the gaze (all their triples).
+const LOCAL_SAMPLE_FROM: usize = 14;
+
+/// The gaze under a local map.
+struct LocalMap {
+    point: PixelPoint,
+    /// The map's linear part at the gaze.
+    jacobian: Option<[[f32; 2]; 2]>,
+    /// Matches that fixed it.
+    matches: usize,
+}
+
+/// A robust local map around `gaze` from `near` (distance to the gaze, match; nearest first).
+/// Every affine map through three of the nearest matches is scored by the confidence of the
+/// matches it explains to `tol`, each weighted by its closeness to the gaze (near a depth step
+/// the layer nearer the gaze wins). The winner's inliers nearest the gaze are refitted (a
+/// homography with 8 or more, else affine). `None` with fewer than `min_local_matches`
+/// agreeing.
+fn local_map(
+    near: &[(f32, &Correspondence)],
+    gaze: PixelPoint,
+    tol: f32,
+    config: &CorrespondenceConfig,
+) -> Option<LocalMap> {
+    if near.len() < config.min_local_matches {
+        return None;
+    }
+    // Closeness weights on the scale of the neighbourhood itself.
+    let scale = near[config.min_local_matches - 1].0.max(1.0);
+    let weight: Vec<f32> = near
+        .iter()
+        .map(|(d, m)| m.confidence / (1.0 + (d / scale).powi(2)))
+        .collect();
+    let k = near.len().min(LOCAL_SAMPLE_FROM);
+    let mut best: Option<(f32, Vec<bool>)> = None;
+    for a in 0..k {
+        for b in a + 1..k {
+            for c in b + 1..k {
+                let sample = [a, b, c].map(|i| (near[i].1.ego, near[i].1.robot));
+                let Some(map) = Affine::fit(&sample) else {
+                    continue;
+                };
+                // Views of one surface keep its orientation; a degenerate sample gives a
+                // near-singular map.
+                let Some([[ja, jb], [jc, jd]]) = map.jacobian(gaze) else {
+                    continue;
+                };
+                if ja * jd - jb * jc <= 1e-3 {
+                    continue;
+                }
+                let inliers: Vec<bool> = near
+                    .iter()
+                    .map(|(_, m)| dist(map.apply(m.ego), m.robot) <= tol)
+                    .collect();
+                let score: f32 = weight
+                    .iter()
+                    .zip(&inliers)
+                    .filter(|(_, i)| **i)
+                    .map(|(w, _)| w)
+                    .sum();
+                if best.as_ref().is_none_or(|(s, _)| score > *s) {
+                    best = Some((score, inliers));
+                }
+            }
+        }
+    }
+    let (_, inliers) = best?;
+    let pairs: Vec<(PixelPoint, PixelPoint)> = near
+        .iter()
+        .zip(&inliers)
+        .filter(|(_, i)| **i)
+        .map(|((_, m), _)| (m.ego, m.robot))
+        .take(config.local_matches)
+        .collect();
+    if pairs.len() < config.min_local_matches {
+        return None;
+    }
+    let fitted = if pairs.len() >= 8 {
+        Homography::fit(&pairs).map(|h| (h.apply(gaze), h.jacobian(gaze)))
+    } else {
+        None
+    };
+    fitted
+        .or_else(|| Affine::fit(&pairs).map(|a| (a.apply(gaze), a.jacobian(gaze))))
+        .map(|(point, jacobian)| LocalMap {
+            point,
+            jacobian,
+            matches: pairs.len(),
+        })
 }
 
 /// Where the gaze lands in the robot view.
@@ -530,5 +627,57 @@ mod tests {
         let q = h.apply(p(250.0, 250.0));
         let t = truth(p(250.0, 250.0));
         assert!(dist(q, t) < 0.5, "{q:?} vs {t:?}");
+    }
+
+    #[test]
+    fn the_gaze_off_the_dominant_plane_follows_the_matches_near_it() {
+        // A rectified stereo pair: the background (disparity 20) holds most matches and fixes
+        // the global map; a foreground object (disparity 45, 60 × 60 px around the gaze) holds
+        // a few. The local map must follow the foreground's matches, not the global map's.
+        let mut rng = ChaCha8Rng::seed_from_u64(7);
+        let mut matches = Vec::new();
+        let in_front = |e: PixelPoint| (e.u - 300.0).abs() < 30.0 && (e.v - 200.0).abs() < 30.0;
+        while matches.len() < 200 {
+            let e = p(rng.random_range(60.0..700.0), rng.random_range(20.0..480.0));
+            let d = if in_front(e) { 45.0 } else { 20.0 };
+            matches.push(Correspondence {
+                ego: e,
+                robot: p(e.u - d, e.v),
+                confidence: 0.9,
+            });
+        }
+        for _ in 0..12 {
+            let e = p(
+                rng.random_range(275.0..325.0),
+                rng.random_range(175.0..225.0),
+            );
+            matches.push(Correspondence {
+                ego: e,
+                robot: p(e.u - 45.0, e.v),
+                confidence: 0.9,
+            });
+        }
+        let config = CorrespondenceConfig::default();
+        let (homography, inliers, _) = robust_homography(&matches, 10.0, 300);
+        let view = ViewMatches {
+            rotation_deg: 0,
+            matches,
+            inliers,
+            homography,
+            rotation_scores: Vec::new(),
+        };
+        let gaze = p(301.5, 203.5);
+        let t = view.transfer(gaze, 741.0, 894.0, &config).expect("a map");
+        assert!(
+            dist(t.global, p(281.5, 203.5)) < 1.0,
+            "the global map is the background's: {:?}",
+            t.global
+        );
+        assert!(t.local_matches >= config.min_local_matches);
+        assert!(
+            dist(t.point, p(256.5, 203.5)) < 0.5,
+            "carried to {:?}",
+            t.point
+        );
     }
 }

@@ -743,7 +743,9 @@ impl Grounder {
         if !matches.reliable(config) {
             return None;
         }
-        let mut t = matches.transfer(gaze, ego.width().max(ego.height()) as f32, config)?;
+        let ego_side = ego.width().max(ego.height()) as f32;
+        let robot_diagonal = (robot.width() as f32).hypot(robot.height() as f32);
+        let mut t = matches.transfer(gaze, ego_side, robot_diagonal, config)?;
         if config.refine_radius_px > 0
             && let Some(j) = t.jacobian
             && let Some(p) = correspond::refine_point(
