@@ -78,25 +78,20 @@ pub fn run(args: GroundBenchArgs) -> Result<()> {
         }
     })];
     if grounder.has_matcher() {
-        // The stages a node can split: the robot frame's matcher features (kept ready between
-        // triggers), the grounding with them ready, and appearance alone (no matcher).
-        timings.push(time_stage("robot matcher features", size, iters, || {
+        // The stages a node can split: the robot frame's matcher features and objects (kept
+        // ready between triggers), the grounding with them ready, and appearance alone (no
+        // matcher).
+        timings.push(time_stage("robot frame prepared", size, iters, || {
             if let Err(e) = grounder.prepare_matches(&robot) {
                 failed = Some(e.into());
             }
         }));
         let prepared = grounder.prepare_matches(&robot)?;
-        timings.push(time_stage(
-            "ground, robot features ready",
-            size,
-            iters,
-            || {
-                if let Err(e) = grounder.ground_with_matches(&ego, gaze, &robot, prepared.as_ref())
-                {
-                    failed = Some(e.into());
-                }
-            },
-        ));
+        timings.push(time_stage("ground, robot frame ready", size, iters, || {
+            if let Err(e) = grounder.ground_with_matches(&ego, gaze, &robot, prepared.as_ref()) {
+                failed = Some(e.into());
+            }
+        }));
         let mut appearance = config_grounding.clone();
         appearance.matcher = Default::default();
         let appearance = Grounder::new(appearance)?;

@@ -1,4 +1,4 @@
-//! The matcher's features of a recent robot frame, computed on a worker thread between
+//! The matcher's features and whole objects of a recent robot frame, computed on a worker thread between
 //! triggers, so that a trigger pays only for the ego side and the matching (see
 //! `docs/ARCHITECTURE.md`, "Grounding").
 //!
@@ -11,13 +11,12 @@ use std::sync::mpsc::{Receiver, SyncSender, TrySendError};
 use std::sync::{Arc, Mutex};
 
 use gaze2act_messages::Image;
-use gaze2act_perception::Grounder;
-use gaze2act_perception::matching::PreparedImage;
+use gaze2act_perception::{Grounder, PreparedMatches};
 
-/// One robot frame with its matcher features.
+/// One robot frame with its matcher features and whole objects.
 pub struct PreparedFrame {
     pub frame: Image,
-    pub features: PreparedImage,
+    pub features: PreparedMatches,
 }
 
 pub struct PreparedRobot {
@@ -122,8 +121,8 @@ mod tests {
         assert!(prepared.latest().is_none());
         offer_until_prepared(&prepared, &frame(1));
         let p = prepared.latest().expect("prepared");
-        assert_eq!((p.features.width, p.features.height), (320, 240));
-        assert!(p.features.keypoints > 16, "{:?}", p.features);
+        assert_eq!(p.features.dimensions(), (320, 240));
+        assert!(p.features.image.keypoints > 16, "{:?}", p.features.image);
         // Offers of a burst of frames return at once; the last one offered while idle wins.
         let started = Instant::now();
         for seq in 2..40 {

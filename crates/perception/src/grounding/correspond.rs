@@ -376,9 +376,10 @@ fn dist(a: PixelPoint, b: PixelPoint) -> f32 {
     ((a.u - b.u).powi(2) + (a.v - b.v).powi(2)).sqrt()
 }
 
-/// Matches `ego` against a prepared robot image: first every configured rotation at coarse
-/// detail with nearest-neighbour matching, scored by how much of it one homography explains;
-/// then the winning rotation at full detail with the backend's matcher.
+/// Matches `ego` against a prepared robot image. `first` (the last trusted rotation) is
+/// matched at full detail first and ends the search when its map is trusted. Otherwise every
+/// configured rotation is matched at coarse detail, scored by how much of it one homography
+/// explains, and the winner (and the runner-up if need be) at full detail.
 pub fn match_views(
     matcher: &dyn Matcher,
     ego: &RgbImage,
@@ -388,18 +389,31 @@ pub fn match_views(
 ) -> Result<ViewMatches, PerceptionError> {
     let diagonal = (robot.width as f32).hypot(robot.height as f32);
     let tol = config.inlier_tol_frac * diagonal;
-    let rotated_matches =
-        |rotation: u32, detail: Detail| -> Result<Vec<Correspondence>, PerceptionError> {
-            let prepared = matcher.prepare(&rotate(ego, rotation), detail)?;
-            Ok(matcher
-                .correspond(&prepared, robot)?
+    let full = |rotation: u32, scores: &[(u32, f32)]| -> Result<ViewMatches, PerceptionError> {
+        let matches: Vec<Correspondence> =
+            rotated_matches(matcher, ego, robot, rotation, Detail::Full)?
                 .into_iter()
-                .map(|m| Correspondence {
-                    ego: unrotate(m.ego, rotation, ego.width(), ego.height()),
-                    ..m
-                })
-                .collect())
-        };
+                .filter(|m| m.confidence >= matcher.min_confidence())
+                .collect();
+        let (homography, inliers, _) = robust_homography(&matches, tol, config.ransac_iters);
+        Ok(ViewMatches {
+            rotation_deg: rotation,
+            matches,
+            inliers,
+            homography,
+            rotation_scores: scores.to_vec(),
+        })
+    };
+    // The operator stands where they stood: the last trusted rotation at full detail first,
+    // and no search when it still gives a trusted map.
+    let mut tried: Option<ViewMatches> = None;
+    if let Some(r) = first.filter(|r| config.rotations.contains(r)) {
+        let view = full(r, &[])?;
+        if view.reliable(config) {
+            return Ok(view);
+        }
+        tried = Some(view);
+    }
     // Rotations by their coarse score, best first (one rotation: no search). `first` (the
     // last grounding's rotation: an operator stays where they stand) is tried first, and a
     // coarse score that alone clears `min_inliers` ends the search.
@@ -414,7 +428,8 @@ pub fn match_views(
         // low, which mutual nearest neighbours do not. A looser tolerance, so the right
         // rotation is not lost to the coarse keypoints' spread.
         for r in rotations {
-            let matches: Vec<Correspondence> = rotated_matches(r, Detail::Coarse)?;
+            let matches: Vec<Correspondence> =
+                rotated_matches(matcher, ego, robot, r, Detail::Coarse)?;
             let (_, _, score) = robust_homography(&matches, 2.0 * tol, config.ransac_iters);
             tracing::debug!(
                 "{}: rotation {r}°: {} coarse matches, inlier weight {score:.1}",
@@ -435,17 +450,12 @@ pub fn match_views(
     // (a close coarse call), keeping whichever explains more.
     let mut best: Option<ViewMatches> = None;
     for &(rotation, _) in order.iter().take(2) {
-        let matches: Vec<Correspondence> = rotated_matches(rotation, Detail::Full)?
-            .into_iter()
-            .filter(|m| m.confidence >= matcher.min_confidence())
-            .collect();
-        let (homography, inliers, _) = robust_homography(&matches, tol, config.ransac_iters);
-        let view = ViewMatches {
-            rotation_deg: rotation,
-            matches,
-            inliers,
-            homography,
-            rotation_scores: scores.clone(),
+        let view = match tried.take_if(|v| v.rotation_deg == rotation) {
+            Some(v) => ViewMatches {
+                rotation_scores: scores.clone(),
+                ..v
+            },
+            None => full(rotation, &scores)?,
         };
         let reliable = view.reliable(config);
         if best
@@ -459,6 +469,26 @@ pub fn match_views(
         }
     }
     Ok(best.expect("at least one rotation is tried"))
+}
+
+/// `ego` turned by `rotation` and matched against `robot` at `detail`, in the unrotated ego
+/// image's pixels.
+fn rotated_matches(
+    matcher: &dyn Matcher,
+    ego: &RgbImage,
+    robot: &PreparedImage,
+    rotation: u32,
+    detail: Detail,
+) -> Result<Vec<Correspondence>, PerceptionError> {
+    let prepared = matcher.prepare(&rotate(ego, rotation), detail)?;
+    Ok(matcher
+        .correspond(&prepared, robot)?
+        .into_iter()
+        .map(|m| Correspondence {
+            ego: unrotate(m.ego, rotation, ego.width(), ego.height()),
+            ..m
+        })
+        .collect())
 }
 
 /// The ego image turned clockwise by `degrees` (a multiple of 90).

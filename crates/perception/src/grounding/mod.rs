@@ -135,6 +135,21 @@ impl RobotView {
     }
 }
 
+/// What grounding by matches needs of a robot frame, computed between triggers
+/// ([`Grounder::prepare_matches`]): the matcher's features and the frame's whole objects (the
+/// regions a carried gaze point selects from).
+pub struct PreparedMatches {
+    pub image: PreparedImage,
+    objects: Vec<Mask>,
+}
+
+impl PreparedMatches {
+    /// Frame size it was prepared for.
+    pub fn dimensions(&self) -> (u32, u32) {
+        (self.image.width, self.image.height)
+    }
+}
+
 /// The grounded target in the robot view.
 #[derive(Debug, Clone)]
 pub struct Grounding {
@@ -322,27 +337,33 @@ impl Grounder {
         self.matcher.is_some()
     }
 
-    /// The matcher's features of a robot frame (`None` without a matcher), to keep ready for
-    /// the next trigger ([`Self::ground_with_matches`]).
+    /// The matcher's features and the whole objects of a robot frame (`None` without a
+    /// matcher), to keep ready for the next trigger ([`Self::ground_with_matches`]).
     pub fn prepare_matches(
         &self,
         robot: &RgbImage,
-    ) -> Result<Option<PreparedImage>, PerceptionError> {
+    ) -> Result<Option<PreparedMatches>, PerceptionError> {
         non_empty("robot", robot)?;
-        self.matcher
-            .as_ref()
-            .map(|m| m.prepare(robot, Detail::Full))
-            .transpose()
+        let Some(matcher) = &self.matcher else {
+            return Ok(None);
+        };
+        Ok(Some(PreparedMatches {
+            image: matcher.prepare(robot, Detail::Full)?,
+            objects: self.segmenter.objects(robot)?,
+        }))
     }
 
-    /// [`Self::ground`] with the robot frame's matcher features computed beforehand
-    /// ([`Self::prepare_matches`] on this very frame), or `None` to compute them now.
+    /// [`Self::ground`] with the robot frame prepared beforehand ([`Self::prepare_matches`]
+    /// on this very frame), or `None` to compute what is needed now.
+    ///
+    /// While the views keep matching (the last grounding's map was trusted), the ego reference
+    /// mask is segmented on a second thread during the matching (`threads` ≥ 2).
     pub fn ground_with_matches(
         &self,
         ego: &RgbImage,
         gaze: PixelPoint,
         robot: &RgbImage,
-        prepared: Option<&PreparedImage>,
+        prepared: Option<&PreparedMatches>,
     ) -> Result<Grounding, PerceptionError> {
         let Some(matcher) = &self.matcher else {
             return self.ground_appearance(ego, gaze, robot);
@@ -352,44 +373,58 @@ impl Grounder {
         check_gaze(ego, gaze)?;
         non_empty("robot", robot)?;
         if let Some(p) = prepared
-            && (p.width, p.height) != robot.dimensions()
+            && p.dimensions() != robot.dimensions()
         {
+            let (w, h) = p.dimensions();
             return Err(PerceptionError::Invalid {
                 what: "prepared robot matches",
                 reason: format!(
-                    "prepared for {}×{} but the robot image is {}×{}",
-                    p.width,
-                    p.height,
+                    "prepared for {w}×{h} but the robot image is {}×{}",
                     robot.width(),
                     robot.height()
                 ),
             });
         }
         let started = std::time::Instant::now();
-        let owned;
-        let robot_matches = match prepared {
-            Some(p) => p,
-            None => {
-                owned = matcher.prepare(robot, Detail::Full)?;
-                &owned
-            }
-        };
         use std::sync::atomic::Ordering::Relaxed;
         let last = self.last_rotation.load(Relaxed);
-        let view = correspond::match_views(
-            matcher.as_ref(),
-            ego,
-            robot_matches,
-            &self.config.correspondence,
-            (last != u32::MAX).then_some(last),
-        )?;
+        let last = (last != u32::MAX).then_some(last);
+        let match_now = || -> Result<ViewMatches, PerceptionError> {
+            let owned;
+            let robot_matches = match prepared {
+                Some(p) => &p.image,
+                None => {
+                    owned = matcher.prepare(robot, Detail::Full)?;
+                    &owned
+                }
+            };
+            correspond::match_views(
+                matcher.as_ref(),
+                ego,
+                robot_matches,
+                &self.config.correspondence,
+                last,
+            )
+        };
+        let (view, reference) = if last.is_some() && self.config.threads >= 2 {
+            std::thread::scope(|s| {
+                let reference = s.spawn(|| self.segmenter.at_point(ego, gaze));
+                let view = match_now();
+                let reference = reference.join().expect("ego segmentation panicked");
+                (view, Some(reference))
+            })
+        } else {
+            (match_now(), None)
+        };
+        let view = view?;
         if view.reliable(&self.config.correspondence) {
             self.last_rotation.store(view.rotation_deg, Relaxed);
         }
+        let objects = prepared.map(|p| p.objects.as_slice());
         // A trusted view-to-view map is direct evidence of where the gazed point is (look-alikes
         // included): the matches ground alone. Otherwise appearance and the scene layout decide,
         // and the summary keeps what the matches said.
-        let out = match self.ground_from_matches(ego, gaze, robot, &view)? {
+        let out = match self.ground_from_matches(ego, gaze, robot, &view, objects, reference)? {
             Some(g) => g,
             None => {
                 let mut g = self.ground_appearance(ego, gaze, robot)?;
@@ -766,28 +801,34 @@ impl Grounder {
     /// A grounding from trusted matches alone: `p_t` where they carry the gaze, the smallest
     /// whole object holding it (else the finest segment there). `None` without a trusted map
     /// or a segment at the point.
+    ///
+    /// `objects`: the robot frame's whole objects when already segmented; `reference`: the
+    /// ego segments at the gaze when already computed.
     fn ground_from_matches(
         &self,
         ego: &RgbImage,
         gaze: PixelPoint,
         robot: &RgbImage,
         matches: &ViewMatches,
+        objects: Option<&[Mask]>,
+        reference: Option<Result<Vec<Mask>, PerceptionError>>,
     ) -> Result<Option<Grounding>, PerceptionError> {
         let Some(t) = self.transfer_gaze(ego, gaze, robot, matches) else {
             return Ok(None);
         };
         let started = std::time::Instant::now();
-        let (Some((i, mask)), candidates) = self.region_at(robot, t.point)? else {
+        let (Some((i, mask)), candidates) = self.region_at(robot, t.point, objects)? else {
             return Ok(None);
         };
         let Some(bbox) = mask.bbox() else {
             return Ok(None);
         };
-        let reference = self
-            .segmenter
-            .at_point(ego, gaze)?
-            .pop()
-            .unwrap_or_else(|| Mask::new(ego.width(), ego.height()));
+        let reference = match reference {
+            Some(r) => r,
+            None => self.segmenter.at_point(ego, gaze),
+        }?
+        .pop()
+        .unwrap_or_else(|| Mask::new(ego.width(), ego.height()));
         tracing::debug!(
             "matches ground: robot region and ego reference {:.1?}",
             started.elapsed()
@@ -835,21 +876,30 @@ impl Grounder {
     /// The robot-view region at a transferred point: the smallest whole object holding it,
     /// else the finest segment there (point-prompted), with its index among the objects (or
     /// the objects' count for a segment). `None` when no segment holds the point. Also how
-    /// many whole objects the view has.
+    /// many whole objects the view has. `objects`: the view's whole objects, when already
+    /// segmented.
     fn region_at(
         &self,
         robot: &RgbImage,
         point: PixelPoint,
+        objects: Option<&[Mask]>,
     ) -> Result<(Option<(usize, Mask)>, usize), PerceptionError> {
-        let objects = self.segmenter.objects(robot)?;
+        let owned;
+        let objects = match objects {
+            Some(o) => o,
+            None => {
+                owned = self.segmenter.objects(robot)?;
+                &owned
+            }
+        };
         let n = objects.len();
         if let Some((i, m)) = objects
-            .into_iter()
+            .iter()
             .enumerate()
             .filter(|(_, m)| m.contains_point(point))
             .min_by_key(|(_, m)| m.area())
         {
-            return Ok((Some((i, m)), n));
+            return Ok((Some((i, m.clone())), n));
         }
         Ok((
             self.segmenter
