@@ -30,8 +30,8 @@ GATES=(
 )
 # Floors: what this code measured on exactly these cases (2-core CPU; configs/eval/README.md,
 # "The accuracy gate"), minus a margin of about 3 cases per gate.
-HOMOGRAPHY_MIN=0.77   # measured 31/36 = 0.861 of points within 5 px (xfeat)
-STEREO_MIN=0.70       # measured 24/30 = 0.800 within 5 px (xfeat)
+HOMOGRAPHY_MIN=0.91   # measured 36/36 = 1.000 of points within 5 px (xfeat)
+STEREO_MIN=0.73       # measured 25/30 = 0.833 within 5 px (xfeat)
 OBJECT_MIN=0.55       # measured 7/9 = 0.778 intent (weight-free default), margin 2 cases
 
 failed=0

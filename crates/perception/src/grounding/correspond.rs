@@ -188,9 +188,8 @@ struct LocalMap {
 /// A robust local map around `gaze` from `near` (distance to the gaze, match; nearest first).
 /// Every affine map through three of the nearest matches is scored by the confidence of the
 /// matches it explains to `tol`, each weighted by its closeness to the gaze (near a depth step
-/// the layer nearer the gaze wins). The winner's inliers nearest the gaze are refitted (a
-/// homography with 8 or more, else affine). `None` with fewer than `min_local_matches`
-/// agreeing.
+/// the layer nearer the gaze wins). The winner's inliers nearest the gaze are refitted
+/// (affine). `None` with fewer than `min_local_matches` agreeing.
 fn local_map(
     near: &[(f32, &Correspondence)],
     gaze: PixelPoint,
@@ -250,13 +249,11 @@ fn local_map(
     if pairs.len() < config.min_local_matches {
         return None;
     }
-    let fitted = if pairs.len() >= 8 {
-        Homography::fit(&pairs).map(|h| (h.apply(gaze), h.jacobian(gaze)))
-    } else {
-        None
-    };
-    fitted
-        .or_else(|| Affine::fit(&pairs).map(|a| (a.apply(gaze), a.jacobian(gaze))))
+    // Affine, also with many matches: a homography fixed by a dozen matches close together is
+    // poorly conditioned (on real photos under a homography, 169 → 178 of 180 within 5 px
+    // with affine local maps).
+    Affine::fit(&pairs)
+        .map(|a| (a.apply(gaze), a.jacobian(gaze)))
         .map(|(point, jacobian)| LocalMap {
             point,
             jacobian,
@@ -276,38 +273,58 @@ pub struct Transferred {
     pub jacobian: Option<[[f32; 2]; 2]>,
 }
 
-/// `p_t` refined to the pixel: the ego patch around the gaze, warped by the map's linear part
-/// into the robot view's geometry (rotation and scale included), correlated (ZNCC) with the
-/// robot image within `radius` px of the transferred point. `None` when nothing correlates
-/// to `min_zncc` (a uniform or changed surface): the transferred point stands.
+/// The ego patch around the gaze, warped by a map's linear part into the robot view's geometry
+/// (rotation and scale included), zero-mean and unit-norm: what ZNCC compares robot patches
+/// with.
+pub(crate) struct Template {
+    values: Vec<f32>,
+}
+
+/// Half the template's side (robot pixels).
+const HALF: i32 = 8;
+
+impl Template {
+    /// `None` where the map is singular or the patch leaves the ego image or is uniform.
+    pub fn warped(
+        ego: &image::GrayImage,
+        gaze: PixelPoint,
+        jacobian: [[f32; 2]; 2],
+    ) -> Option<Self> {
+        let [[a, b], [c, d]] = jacobian;
+        let det = a * d - b * c;
+        if det.abs() < 1e-6 || !det.is_finite() {
+            return None;
+        }
+        // Robot offset → ego offset.
+        let inv = [[d / det, -b / det], [-c / det, a / det]];
+        let side = (2 * HALF + 1) as usize;
+        let mut values = Vec::with_capacity(side * side);
+        for dy in -HALF..=HALF {
+            for dx in -HALF..=HALF {
+                let (dx, dy) = (dx as f32, dy as f32);
+                let u = gaze.u + inv[0][0] * dx + inv[0][1] * dy;
+                let v = gaze.v + inv[1][0] * dx + inv[1][1] * dy;
+                values.push(sample(ego, u, v)?);
+            }
+        }
+        Some(Self {
+            values: unit_zero_mean(&values)?,
+        })
+    }
+}
+
+/// `p_t` refined to the pixel: the ego patch around the gaze ([`Template`]) correlated (ZNCC)
+/// with the robot image within `radius` px of the transferred point. `None` when nothing
+/// correlates to `min_zncc` (a uniform or changed surface): the transferred point stands. The
+/// point comes with its ZNCC.
 pub(crate) fn refine_point(
-    ego: &image::GrayImage,
-    gaze: PixelPoint,
-    jacobian: [[f32; 2]; 2],
+    template: &Template,
     robot: &image::GrayImage,
     prior: PixelPoint,
     radius: i32,
     min_zncc: f32,
-) -> Option<PixelPoint> {
-    const HALF: i32 = 8;
-    let [[a, b], [c, d]] = jacobian;
-    let det = a * d - b * c;
-    if det.abs() < 1e-6 || !det.is_finite() {
-        return None;
-    }
-    // Robot offset → ego offset.
-    let inv = [[d / det, -b / det], [-c / det, a / det]];
+) -> Option<(PixelPoint, f32)> {
     let side = (2 * HALF + 1) as usize;
-    let mut template = Vec::with_capacity(side * side);
-    for dy in -HALF..=HALF {
-        for dx in -HALF..=HALF {
-            let (dx, dy) = (dx as f32, dy as f32);
-            let u = gaze.u + inv[0][0] * dx + inv[0][1] * dy;
-            let v = gaze.v + inv[1][0] * dx + inv[1][1] * dy;
-            template.push(sample(ego, u, v)?);
-        }
-    }
-    let template = unit_zero_mean(&template)?;
     let (w, h) = (robot.width() as i32, robot.height() as i32);
     let (pu, pv) = (prior.u.floor() as i32, prior.v.floor() as i32);
     let mut scores = std::collections::HashMap::new();
@@ -327,7 +344,7 @@ pub(crate) fn refine_point(
             let Some(p) = unit_zero_mean(&patch) else {
                 continue;
             };
-            let z: f32 = template.iter().zip(&p).map(|(t, p)| t * p).sum();
+            let z: f32 = template.values.iter().zip(&p).map(|(t, p)| t * p).sum();
             scores.insert((x, y), z);
             if best.is_none_or(|(_, b)| z > b) {
                 best = Some(((x, y), z));
@@ -344,7 +361,7 @@ pub(crate) fn refine_point(
     };
     let ox = offset(scores.get(&(x - 1, y)), scores.get(&(x + 1, y)));
     let oy = offset(scores.get(&(x, y - 1)), scores.get(&(x, y + 1)));
-    Some(PixelPoint::new(x as f32 + 0.5 + ox, y as f32 + 0.5 + oy))
+    Some((PixelPoint::new(x as f32 + 0.5 + ox, y as f32 + 0.5 + oy), z))
 }
 
 /// Bilinear sample at pixel-centre coordinates; `None` outside the image.

@@ -766,7 +766,8 @@ impl Grounder {
             })
     }
 
-    /// The gaze carried into the robot view by trusted matches, refined to the pixel.
+    /// The gaze carried into the robot view by trusted matches, refined to the pixel around
+    /// the carried point.
     fn transfer_gaze(
         &self,
         ego: &RgbImage,
@@ -781,18 +782,38 @@ impl Grounder {
         let ego_side = ego.width().max(ego.height()) as f32;
         let robot_diagonal = (robot.width() as f32).hypot(robot.height() as f32);
         let mut t = matches.transfer(gaze, ego_side, robot_diagonal, config)?;
-        if config.refine_radius_px > 0
-            && let Some(j) = t.jacobian
-            && let Some(p) = correspond::refine_point(
-                &image::imageops::grayscale(ego),
-                gaze,
-                j,
-                &image::imageops::grayscale(robot),
-                t.point,
-                config.refine_radius_px as i32,
-                self.config.refine_min_zncc,
-            )
-        {
+        // The patch is warped by the local map's linear part and by the global map's: a
+        // local map fixed by a few matches near the gaze may be poorly conditioned across them.
+        let global_jacobian = matches
+            .homography
+            .as_ref()
+            .and_then(|h| transfer::PlaneMap::jacobian(h, gaze));
+        let ego_gray = image::imageops::grayscale(ego);
+        let templates: Vec<correspond::Template> = [t.jacobian, global_jacobian]
+            .into_iter()
+            .flatten()
+            .filter_map(|j| correspond::Template::warped(&ego_gray, gaze, j))
+            .collect();
+        let robot_gray = image::imageops::grayscale(robot);
+        let carried = t.point;
+        let refined = (config.refine_radius_px > 0)
+            .then(|| {
+                templates
+                    .iter()
+                    .filter_map(|template| {
+                        correspond::refine_point(
+                            template,
+                            &robot_gray,
+                            carried,
+                            config.refine_radius_px as i32,
+                            self.config.refine_min_zncc,
+                        )
+                    })
+                    .max_by(|a, b| a.1.total_cmp(&b.1))
+            })
+            .flatten();
+        if let Some((p, z)) = refined {
+            tracing::debug!("p_t carried to {carried:?}, refined to {p:?} (zncc {z:.3})");
             t.point = p;
         }
         t.point.pixel_in(robot.width(), robot.height()).map(|_| t)
