@@ -355,9 +355,6 @@ impl Grounder {
 
     /// [`Self::ground`] with the robot frame prepared beforehand ([`Self::prepare_matches`]
     /// on this very frame), or `None` to compute what is needed now.
-    ///
-    /// While the views keep matching (the last grounding's map was trusted), the ego reference
-    /// mask is segmented on a second thread during the matching (`threads` ≥ 2).
     pub fn ground_with_matches(
         &self,
         ego: &RgbImage,
@@ -389,34 +386,21 @@ impl Grounder {
         use std::sync::atomic::Ordering::Relaxed;
         let last = self.last_rotation.load(Relaxed);
         let last = (last != u32::MAX).then_some(last);
-        let match_now = || -> Result<ViewMatches, PerceptionError> {
-            let owned;
-            let robot_matches = match prepared {
-                Some(p) => &p.image,
-                None => {
-                    owned = matcher.prepare(robot, Detail::Full)?;
-                    &owned
-                }
-            };
-            correspond::match_views(
-                matcher.as_ref(),
-                ego,
-                robot_matches,
-                &self.config.correspondence,
-                last,
-            )
+        let owned;
+        let robot_matches = match prepared {
+            Some(p) => &p.image,
+            None => {
+                owned = matcher.prepare(robot, Detail::Full)?;
+                &owned
+            }
         };
-        let (view, reference) = if last.is_some() && self.config.threads >= 2 {
-            std::thread::scope(|s| {
-                let reference = s.spawn(|| self.segmenter.at_point(ego, gaze));
-                let view = match_now();
-                let reference = reference.join().expect("ego segmentation panicked");
-                (view, Some(reference))
-            })
-        } else {
-            (match_now(), None)
-        };
-        let view = view?;
+        let view = correspond::match_views(
+            matcher.as_ref(),
+            ego,
+            robot_matches,
+            &self.config.correspondence,
+            last,
+        )?;
         if view.reliable(&self.config.correspondence) {
             self.last_rotation.store(view.rotation_deg, Relaxed);
         }
@@ -424,7 +408,7 @@ impl Grounder {
         // A trusted view-to-view map is direct evidence of where the gazed point is (look-alikes
         // included): the matches ground alone. Otherwise appearance and the scene layout decide,
         // and the summary keeps what the matches said.
-        let out = match self.ground_from_matches(ego, gaze, robot, &view, objects, reference)? {
+        let out = match self.ground_from_matches(ego, gaze, robot, &view, objects)? {
             Some(g) => g,
             None => {
                 let mut g = self.ground_appearance(ego, gaze, robot)?;
@@ -823,8 +807,7 @@ impl Grounder {
     /// whole object holding it (else the finest segment there). `None` without a trusted map
     /// or a segment at the point.
     ///
-    /// `objects`: the robot frame's whole objects when already segmented; `reference`: the
-    /// ego segments at the gaze when already computed.
+    /// `objects`: the robot frame's whole objects when already segmented.
     fn ground_from_matches(
         &self,
         ego: &RgbImage,
@@ -832,7 +815,6 @@ impl Grounder {
         robot: &RgbImage,
         matches: &ViewMatches,
         objects: Option<&[Mask]>,
-        reference: Option<Result<Vec<Mask>, PerceptionError>>,
     ) -> Result<Option<Grounding>, PerceptionError> {
         let Some(t) = self.transfer_gaze(ego, gaze, robot, matches) else {
             return Ok(None);
@@ -844,12 +826,11 @@ impl Grounder {
         let Some(bbox) = mask.bbox() else {
             return Ok(None);
         };
-        let reference = match reference {
-            Some(r) => r,
-            None => self.segmenter.at_point(ego, gaze),
-        }?
-        .pop()
-        .unwrap_or_else(|| Mask::new(ego.width(), ego.height()));
+        let reference = self
+            .segmenter
+            .at_point(ego, gaze)?
+            .pop()
+            .unwrap_or_else(|| Mask::new(ego.width(), ego.height()));
         tracing::debug!(
             "matches ground: robot region and ego reference {:.1?}",
             started.elapsed()
