@@ -186,18 +186,7 @@ impl Config {
     }
 }
 
-/// What [`Aliked::extract`] finds in one image.
-#[derive(Debug)]
-pub struct Features {
-    /// `[N, 2]` float, (x, y) in pixels of the input image (pixel centres at integers).
-    pub keypoints: Tensor,
-    /// `[N]` detection scores in `[0, 1]`.
-    pub scores: Tensor,
-    /// `[N, dim]`, L2-normalised (dim 64 for T16, else 128).
-    pub descriptors: Tensor,
-    /// (width, height) of the input image.
-    pub image_size: (i64, i64),
-}
+pub use crate::keypoints::Features;
 
 /// A plain convolution (PyTorch's `nn.Conv2d`, stride 1).
 #[derive(Debug)]

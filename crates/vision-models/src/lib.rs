@@ -10,6 +10,8 @@
 //! - [`aliked`]: ALIKED keypoints and descriptors (t16, n16, n16rot, n32);
 //! - [`dinov3`]: the DINOv3 ViT, and its dense features φ (the paper's matching features).
 //!
+//! Both keypoint detectors return [`keypoints::Features`].
+//!
 //! Weights: [`weights::Checkpoint`] (safetensors, strict loading).
 
 pub mod aliked;
@@ -17,6 +19,7 @@ pub mod device;
 pub mod dinov3;
 pub mod error;
 pub mod image;
+pub mod keypoints;
 pub mod lightglue;
 pub mod weights;
 pub mod xfeat;

@@ -41,18 +41,7 @@ impl Default for Config {
     }
 }
 
-/// Sparse features of one image, in that image's pixels.
-#[derive(Debug)]
-pub struct Features {
-    /// `[N, 2]` float (x, y), pixel coordinates of the input image.
-    pub keypoints: Tensor,
-    /// `[N]` detection × reliability score, descending.
-    pub scores: Tensor,
-    /// `[N, 64]` L2-normalised descriptors.
-    pub descriptors: Tensor,
-    /// `(width, height)` of the input image.
-    pub image_size: (i64, i64),
-}
+pub use crate::keypoints::Features;
 
 /// Conv (no bias) → BatchNorm without affine parameters → ReLU.
 #[derive(Debug)]

@@ -203,18 +203,7 @@ fn xfeat_lighterglue_end_to_end_reproduces_the_reference_matches() {
             .detect_and_compute(&load_rgb(&reference.images[2 * p + 1]))
             .expect("XFeat");
         let ours = glue
-            .forward(
-                &KeypointSet {
-                    keypoints: &f0.keypoints,
-                    descriptors: &f0.descriptors,
-                    image_size: f0.image_size,
-                },
-                &KeypointSet {
-                    keypoints: &f1.keypoints,
-                    descriptors: &f1.descriptors,
-                    image_size: f1.image_size,
-                },
-            )
+            .forward(&f0.as_set(), &f1.as_set())
             .expect("LighterGlue runs");
         // Our keypoint nearest to each reference keypoint, then the reference matches in our indices.
         let (_, near0) = nearest(

@@ -222,20 +222,16 @@ impl LearnedMatcher {
         };
         let tensor = gaze2act_vision_models::image::rgb_to_tensor(input, self.device);
         let detector = self.detector.lock().unwrap_or_else(|p| p.into_inner());
-        let (keypoints, scores, descriptors) = match &*detector {
-            Detector::XFeat(x) => {
-                let f = x
-                    .detect_and_compute(&tensor)
-                    .map_err(|e| PerceptionError::backend(self.name, e))?;
-                (f.keypoints, f.scores, f.descriptors)
-            }
-            Detector::Aliked(a) => {
-                let f = a
-                    .extract(&tensor)
-                    .map_err(|e| PerceptionError::backend(self.name, e))?;
-                (f.keypoints, f.scores, f.descriptors)
-            }
-        };
+        let gaze2act_vision_models::keypoints::Features {
+            keypoints,
+            scores,
+            descriptors,
+            ..
+        } = match &*detector {
+            Detector::XFeat(x) => x.detect_and_compute(&tensor),
+            Detector::Aliked(a) => a.extract(&tensor),
+        }
+        .map_err(|e| PerceptionError::backend(self.name, e))?;
         drop(detector);
         // Strongest first, so that any prefix is the strongest of its size.
         let n = scores.size()[0];
