@@ -768,9 +768,11 @@ impl Grounder {
         let mut t = matches.transfer(gaze, ego_side, robot_diagonal, config)?;
         // The patch is warped by the local map's linear part and by the global map's: a
         // local map fixed by a few matches near the gaze may be poorly conditioned across them.
+        // (Without a local map the carried point's Jacobian is the global one already.)
         let global_jacobian = matches
             .homography
             .as_ref()
+            .filter(|_| t.local_matches > 0)
             .and_then(|h| transfer::PlaneMap::jacobian(h, gaze));
         let ego_gray = image::imageops::grayscale(ego);
         let templates: Vec<correspond::Template> = [t.jacobian, global_jacobian]
@@ -843,14 +845,7 @@ impl Grounder {
             reliable: true,
             transferred: Some(t.point),
             local_matches: t.local_matches,
-            support: matches
-                .matches
-                .iter()
-                .zip(&matches.inliers)
-                .filter(|(m, i)| {
-                    **i && reference.contains_point(m.ego) && mask.contains_point(m.robot)
-                })
-                .count(),
+            support: matches.support(&reference, &mask),
         };
         Ok(Some(Grounding {
             mask,
