@@ -23,10 +23,10 @@ export PIP_ROOT_USER_ACTION=ignore
 # --- Debian packages -------------------------------------------------------------------------
 # PocketSphinx (the voice trigger's keyword spotter: library, headers, US English model, Debian's
 # real-speech test clips) and ALSA's headers (cpal's microphone capture); libusb, which the
-# pyrealsense2 wheel loads.
+# pyrealsense2 wheel loads; DejaVu Sans, the text of training reports' plots.
 APT_PACKAGES=(libegl1 libegl-mesa0 libgl1-mesa-dri libgles2 libgl1 pkg-config
   libpocketsphinx-dev libsphinxbase-dev pocketsphinx-en-us pocketsphinx-testdata libasound2-dev
-  libusb-1.0-0)
+  libusb-1.0-0 fonts-dejavu-core)
 missing=()
 for p in "${APT_PACKAGES[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")

@@ -155,6 +155,30 @@ fn object_level_slice_is_well_formed_and_scores() -> Result<()> {
     let table = gaze2act(&["eval", "score", "--cases", &cases_file])?;
     let table = String::from_utf8(table.stdout)?;
     assert!(table.contains("overall"), "{table}");
+
+    // The segmenter's own score (the default graph backend): every case has a best candidate
+    // and an ego click, and an impossible floor fails the command.
+    let out = gaze2act(&["eval", "segment", "--cases", &cases_file, "--json"])?;
+    let report: Value = serde_json::from_slice(&out.stdout)?;
+    assert_eq!(report["segmenter"], "graph");
+    assert_eq!(report["overall"]["cases"], 3);
+    assert_eq!(report["overall"]["errors"], 0);
+    for score in report["scores"].as_array().expect("scores") {
+        let iou = score["candidate_iou"].as_f64().expect("a candidate IoU");
+        assert!((0.0..=1.0).contains(&iou), "{score}");
+        assert!(score["ego_first_iou"].as_f64().is_some(), "{score}");
+    }
+    let failed = Command::new(binary("gaze2act")?)
+        .args([
+            "eval",
+            "segment",
+            "--cases",
+            &cases_file,
+            "--min-candidate",
+            "1.01",
+        ])
+        .output()?;
+    assert!(!failed.status.success(), "a floor above 1 cannot be met");
     Ok(())
 }
 
@@ -289,5 +313,110 @@ fn stereo_cases_follow_the_disparity() -> Result<()> {
     eprintln!(
         "mean 9x9 patch difference: at gt_point {at_truth:.1}, unshifted {unshifted:.1}, at x + d {other_way:.1} grey levels"
     );
+    Ok(())
+}
+
+#[test]
+fn labelled_real_photos_make_cases_the_learned_segmenter_scores() -> Result<()> {
+    let dir = tempfile::tempdir()?;
+    let out = dir.path().display().to_string();
+    let labels = repo_root().join("tests/fixtures/real-masks/aria-objects.json");
+    gaze2act(&[
+        "eval",
+        "cases",
+        "--labelled",
+        &labels.display().to_string(),
+        "--out",
+        &out,
+    ])?;
+    let cases = read_jsonl(&dir.path().join("cases.jsonl"))?;
+    assert_eq!(cases.len(), 6);
+    for case in &cases {
+        assert!(field(case, "category").starts_with("real_"), "{case}");
+        let gt = grey(&dir.path().join(field(case, "gt_mask")));
+        let gaze = &case["gaze"];
+        let (x, y) = (gaze[0].as_f64().unwrap(), gaze[1].as_f64().unwrap());
+        assert_eq!(
+            gt.get_pixel(x as u32, y as u32).0[0],
+            255,
+            "gaze inside {case}"
+        );
+        assert_eq!(case["gt_pixels"].as_u64(), Some(area(&gt) as u64));
+    }
+    // The committed SimSam loads through the CLI and scores the real objects.
+    let cases_file = dir.path().join("cases.jsonl").display().to_string();
+    let report = gaze2act(&[
+        "eval",
+        "segment",
+        "--cases",
+        &cases_file,
+        "--config",
+        "configs/perception-sim-sam.yml",
+        "--json",
+    ])?;
+    let report: Value = serde_json::from_slice(&report.stdout)?;
+    assert_eq!(report["segmenter"], "sim_sam");
+    assert_eq!(report["overall"]["errors"], 0);
+    // The shipped model measured a median click IoU of 0.09 on these photos (README,
+    // "Learned segmentation"): this floor catches a model that does not load or answers nothing.
+    let ego = report["overall"]["ego_best_iou_median"]
+        .as_f64()
+        .expect("ego IoU");
+    assert!(ego > 0.04, "real-photo click IoU median {ego}");
+    // A labels file naming a missing photo says which.
+    let bad = dir.path().join("bad.json");
+    std::fs::write(
+        &bad,
+        r#"{"objects":[{"image":"nope.png","name":"x","polygon":[[0,0],[9,0],[9,9]]}]}"#,
+    )?;
+    let failed = Command::new(binary("gaze2act")?)
+        .args(["eval", "cases", "--labelled"])
+        .arg(&bad)
+        .arg("--out")
+        .arg(dir.path().join("bad"))
+        .current_dir(repo_root())
+        .output()?;
+    let stderr = String::from_utf8_lossy(&failed.stderr);
+    assert!(
+        !failed.status.success() && stderr.contains("nope.png"),
+        "{stderr}"
+    );
+    Ok(())
+}
+
+#[test]
+fn a_short_reach_episode_is_tracked_and_scored() -> Result<()> {
+    let args = [
+        "eval",
+        "track",
+        "--seconds",
+        "1",
+        "--rate",
+        "8",
+        "--size",
+        "320x240",
+        "--json",
+    ];
+    let out = gaze2act(&args)?;
+    let report: Value = serde_json::from_slice(&out.stdout)?;
+    assert_eq!(report["frames"], 7);
+    assert_eq!(report["segmenter"], "snap");
+    let frames = report["per_frame"].as_array().expect("per_frame");
+    assert_eq!(frames.len(), 7);
+    for f in frames {
+        let iou = f["iou"].as_f64().expect("the cup stays visible");
+        assert!((0.0..=1.0).contains(&iou), "{f}");
+    }
+    let median = report["median_iou"].as_f64().expect("median");
+    assert!(
+        median > 0.5,
+        "tracking the cup for a second: median IoU {median}"
+    );
+    let failed = Command::new(binary("gaze2act")?)
+        .args(args)
+        .args(["--min-median", "1.01"])
+        .current_dir(repo_root())
+        .output()?;
+    assert!(!failed.status.success(), "a floor above 1 cannot be met");
     Ok(())
 }

@@ -115,3 +115,14 @@ groups:
     lookalikes:
       - { kind: cup, rgba: [0.20, 0.35, 0.80, 1], rgba2: [0.95, 0.95, 0.95, 1], pattern: checker }
       - { kind: cup, rgba: [0.20, 0.35, 0.80, 1], rgba2: [0.95, 0.95, 0.95, 1], pattern: dots }
+
+  # The G1's hand on the target (its arm reaches onto it): where a segmenter must keep the hand
+  # out of the object's mask. Cases are kept only when the hand touches the target in the robot
+  # view (appended last, so the other groups' cases and the accuracy gate's subset are unchanged).
+  - category: hand_contact
+    cases: 6
+    hand_on_target: [0.95, 1.15]
+    lookalikes:
+      - { kind: cup, rgba: [0.20, 0.35, 0.80, 1], rgba2: [0.95, 0.95, 0.95, 1], pattern: checker }
+      - { kind: fruit, rgba: [0.70, 0.12, 0.12, 1] }
+      - { kind: bowl }

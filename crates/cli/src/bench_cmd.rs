@@ -42,6 +42,13 @@ enum Bench {
     ///
     /// Example: gaze2act bench track --size 640x480 --iters 300
     Track(crate::bench_track::TrackBenchArgs),
+    /// Time of the configured segmenter's point prompt and automatic candidates on a rendered
+    /// simulated robot frame, at a CPU thread count; one JSON line per mode
+    /// (`{"stage":"segment-point/sim_sam/2t",..}`, `segment-automatic/…`), the masks' IoU with
+    /// the object's ground truth and the machine on stderr.
+    ///
+    /// Example: gaze2act bench segment --config configs/perception-sim-sam.yml --threads 2
+    Segment(crate::bench_segment::SegmentBenchArgs),
     /// Time of one grounding (a trigger) at 640×480, on a simulated scene's first trigger.
     ///
     /// Example: gaze2act bench ground --size 640x480 --iters 20
@@ -70,6 +77,7 @@ pub fn run(args: BenchArgs) -> Result<()> {
     match args.bench {
         Bench::Render(args) => crate::bench_render::run(args),
         Bench::Track(args) => crate::bench_track::run(args),
+        Bench::Segment(args) => crate::bench_segment::run(args),
         Bench::Ground(args) => crate::bench_ground::run(args),
         Bench::Policy(args) => crate::bench_policy::run(args),
         Bench::G1Stream(args) => crate::bench_g1::run(args),

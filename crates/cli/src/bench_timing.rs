@@ -87,7 +87,7 @@ pub fn report(timing: &StageTiming) {
 }
 
 /// `sorted[⌈q·n⌉ - 1]`; NaN when empty.
-fn nearest_rank(sorted: &[f64], q: f64) -> f64 {
+pub(crate) fn nearest_rank(sorted: &[f64], q: f64) -> f64 {
     if sorted.is_empty() {
         return f64::NAN;
     }

@@ -15,20 +15,27 @@ use image::RgbImage;
 
 use crate::bench_timing::{report, time_stage};
 
+/// The rendered frame a perception bench runs on (`bench track`, `bench segment`).
 #[derive(Args)]
-pub struct TrackBenchArgs {
+pub struct SimFrameArgs {
     /// Frame size WxH of the rendered robot camera.
     #[arg(long, default_value = "640x480", value_parser = crate::bench_render::parse_size)]
-    size: (u32, u32),
+    pub size: (u32, u32),
+    /// Scene script to render the frame from.
+    #[arg(long, default_value = "configs/sim/scene-test.yml")]
+    pub scene: PathBuf,
+    /// The scene object the bench follows or prompts.
+    #[arg(long, default_value = "cup_a")]
+    pub object: String,
+}
+
+#[derive(Args)]
+pub struct TrackBenchArgs {
+    #[command(flatten)]
+    frame: SimFrameArgs,
     /// Timed frames (after 5 untimed ones).
     #[arg(long, default_value_t = 300)]
     iters: usize,
-    /// Scene script to render the frame from.
-    #[arg(long, default_value = "configs/sim/scene-test.yml")]
-    scene: PathBuf,
-    /// Object of the scene to track.
-    #[arg(long, default_value = "cup_a")]
-    object: String,
     /// Perception config (`tracker:` section); defaults when absent.
     #[arg(long)]
     config: Option<PathBuf>,
@@ -38,17 +45,17 @@ pub struct TrackBenchArgs {
 const FRAMES: usize = 30;
 
 pub fn run(args: TrackBenchArgs) -> Result<()> {
-    let (w, h) = args.size;
+    let (w, h) = args.frame.size;
     let config = PerceptionConfig::from_optional_file(args.config.as_deref())?;
-    let (frame, mask) = render_case(&args)?;
+    let (frame, mask) = render_case(&args.frame)?;
     let point = mask
         .centroid()
         .context("the object's mask is empty in the rendered frame")?;
     let case = Sequence::new(&frame, &mask, point);
     eprintln!(
         "case: {w}x{h} frame of {}, {} mask {} px, {FRAMES} frames played back and forth, up to {:.0} px/frame",
-        args.scene.display(),
-        args.object,
+        args.frame.scene.display(),
+        args.frame.object,
         mask.area(),
         case.max_speed
     );
@@ -102,25 +109,30 @@ fn stamp(i: usize) -> u64 {
     i as u64 * 33_333_333
 }
 
-/// The first frame of the scene at the requested size and the object's ground-truth mask.
-fn render_case(args: &TrackBenchArgs) -> Result<(RgbImage, Mask)> {
-    let mut scene_config = SceneConfig::from_yaml_file(&args.scene)
-        .with_context(|| format!("reading the scene {}", args.scene.display()))?;
+/// The first robot frame of the scene `scene` at `size` and `object`'s ground-truth mask
+/// (also `bench segment`'s case).
+pub(crate) fn render_case(args: &SimFrameArgs) -> Result<(RgbImage, Mask)> {
+    let SimFrameArgs {
+        size,
+        scene,
+        object,
+    } = args;
+    let mut scene_config = SceneConfig::from_yaml_file(scene)
+        .with_context(|| format!("reading the scene {}", scene.display()))?;
     (
         scene_config.robot_camera.width,
         scene_config.robot_camera.height,
-    ) = args.size;
+    ) = *size;
     scene_config.render.robot_labels = true;
     let mut scene = SimScene::load(&scene_config).context("loading the simulated scene")?;
     let frame = scene.step().context("rendering the robot frame")?;
     let labels = frame
         .robot_labels
         .context("the scene rendered no robot labels")?;
-    let ids = scene.labels().ids_for(&args.object);
+    let ids = scene.labels().ids_for(object);
     if ids.is_empty() {
         bail!(
-            "the scene has no object `{}` (it has {:?})",
-            args.object,
+            "the scene has no object `{object}` (it has {:?})",
             scene.labels().names()
         );
     }

@@ -23,6 +23,7 @@ mod bench_ground;
 mod bench_models;
 mod bench_policy;
 mod bench_render;
+mod bench_segment;
 mod bench_timing;
 mod bench_track;
 mod eval;

@@ -1,9 +1,10 @@
 //! `gaze2act segment`: what the configured segmenter finds in one image — to check a segmenter
 //! (or its settings) before an ablation, and to see what grounding had to choose from.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
+use gaze2act_perception::segment::Segmenter;
 use gaze2act_perception::{Mask, PerceptionConfig};
 use serde_json::json;
 
@@ -39,13 +40,18 @@ pub struct SegmentArgs {
     out_masks: Option<PathBuf>,
 }
 
-pub fn run(args: SegmentArgs) -> Result<()> {
-    let config = PerceptionConfig::from_optional_file(args.config.as_deref())?;
-    let segmenter = config
+/// The `grounding.segmenter` of the perception config at `path` (the default one without).
+pub(crate) fn configured_segmenter(path: Option<&Path>) -> Result<Box<dyn Segmenter>> {
+    let config = PerceptionConfig::from_optional_file(path)?;
+    config
         .grounding
         .segmenter
         .build()
-        .context("building the segmenter")?;
+        .context("building the segmenter")
+}
+
+pub fn run(args: SegmentArgs) -> Result<()> {
+    let segmenter = configured_segmenter(args.config.as_deref())?;
     let image = read_rgb(&args.image, "input")?;
     let found = segmenter.automatic(&image)?;
     let mut masks = if args.candidates {

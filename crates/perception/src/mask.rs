@@ -289,6 +289,34 @@ impl Mask {
         self.intersection(other) as f32 / area as f32
     }
 
+    /// The most interior inside pixel (largest L1 distance to the outside), as a pixel centre:
+    /// where a click on the mask is least ambiguous. Ties (a rectangle's middle line) go to the
+    /// pixel nearest the centroid. `None` when the mask is empty.
+    pub fn interior_point(&self) -> Option<PixelPoint> {
+        use imageproc::distance_transform::{Norm, distance_transform};
+        let outside = image::GrayImage::from_fn(self.width, self.height, |x, y| {
+            image::Luma([if self.get(x, y) { 0 } else { 255 }])
+        });
+        let distance = distance_transform(&outside, Norm::L1);
+        let centroid = self.centroid()?;
+        let (x0, y0, x1, y1) = self.span();
+        let mut best: Option<(u8, f32, u32, u32)> = None;
+        for y in y0..y1 {
+            for x in x0..x1 {
+                let (x, y) = (x as u32, y as u32);
+                if !self.get(x, y) {
+                    continue;
+                }
+                let depth = distance.get_pixel(x, y).0[0];
+                let off = (x as f32 + 0.5 - centroid.u).hypot(y as f32 + 0.5 - centroid.v);
+                if best.is_none_or(|(d, o, _, _)| depth > d || (depth == d && off < o)) {
+                    best = Some((depth, off, x, y));
+                }
+            }
+        }
+        best.map(|(_, _, x, y)| PixelPoint::new(x as f32 + 0.5, y as f32 + 0.5))
+    }
+
     /// The inside pixel nearest to `p` (itself when inside); `None` when the mask is empty.
     pub fn nearest_inside(&self, p: PixelPoint) -> Option<(u32, u32)> {
         if let Some((x, y)) = p
@@ -388,6 +416,8 @@ mod tests {
         assert_eq!((p.area(), p.width()), (12, 20));
         assert!(p.get(7, 13) && !p.get(2, 3));
         assert_eq!(m.nearest_inside(PixelPoint::new(0.2, 0.2)), Some((2, 3)));
+        let c = m.interior_point().unwrap();
+        assert!(m.contains_point(c) && (3.0..=4.0).contains(&c.u), "{c:?}");
         assert_eq!(m.resized(20, 16).area(), 48);
     }
 

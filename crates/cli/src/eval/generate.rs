@@ -37,6 +37,7 @@ pub struct GenerationReport {
 enum Reject {
     Layout,
     RobotTargetSmall,
+    NoHandContact,
     RobotPartSmall,
     EgoTargetSmall,
     NoFixation,
@@ -48,6 +49,7 @@ impl Reject {
         match self {
             Self::Layout => "no_layout",
             Self::RobotTargetSmall => "robot_target_too_small_or_occluded",
+            Self::NoHandContact => "hand_not_on_target",
             Self::RobotPartSmall => "robot_part_too_small_or_occluded",
             Self::EgoTargetSmall => "ego_target_too_small",
             Self::NoFixation => "no_fixation_sample",
@@ -173,7 +175,7 @@ pub fn generate_suite(
 }
 
 /// The sim scene script of one sampled case.
-fn scene_config(
+pub(crate) fn scene_config(
     suite: &Suite,
     group: &Group,
     sampled: &SampledCase,
@@ -193,7 +195,13 @@ fn scene_config(
         duration_s: Some(duration_s),
         g1_model: sim.g1_model.clone(),
         g1: sim.g1,
-        robot: Default::default(),
+        robot: match &sampled.robot_joints {
+            Some(joints) => gaze2act_sim::RobotConfig {
+                joints: joints.clone(),
+                ..Default::default()
+            },
+            None => Default::default(),
+        },
         ego_camera: suite.ego_camera(group),
         robot_camera: sim.robot_camera.clone(),
         render: RenderConfig {
@@ -235,6 +243,28 @@ struct Captured {
     ego_part: Option<BinaryMask>,
 }
 
+/// Whether a G1 limb's pixels touch (within 2 px) or cover part of `object` in the robot view.
+pub(crate) fn hand_touches(scene: &SimScene, labels: &LabelImage, object: &BinaryMask) -> bool {
+    let limbs: Vec<u8> = scene
+        .labels()
+        .names()
+        .iter()
+        .enumerate()
+        .filter(|(_, n)| n.starts_with("g1/") && n.ends_with("_arm"))
+        .filter_map(|(i, _)| u8::try_from(i).ok())
+        .collect();
+    let (w, h) = (labels.width as usize, labels.height as usize);
+    (0..h).any(|y| {
+        (0..w).any(|x| {
+            object.data[y * w + x]
+                && (y.saturating_sub(2)..(y + 3).min(h)).any(|yy| {
+                    (x.saturating_sub(2)..(x + 3).min(w))
+                        .any(|xx| limbs.contains(&labels.data[yy * w + xx]))
+                })
+        })
+    })
+}
+
 fn mask_of(labels: &LabelImage, ids: &[u8]) -> Result<BinaryMask> {
     BinaryMask::new(labels.width, labels.height, labels.mask(ids))
 }
@@ -270,6 +300,9 @@ fn capture(
         let robot_object = mask_of(robot_labels, &object_ids)?;
         if robot_object.area() < accept.min_target_px {
             return Ok(Err(Reject::RobotTargetSmall));
+        }
+        if sampled.robot_joints.is_some() && !hand_touches(scene, robot_labels, &robot_object) {
+            return Ok(Err(Reject::NoHandContact));
         }
         let robot_part = match &part_ids {
             Some(ids) => {

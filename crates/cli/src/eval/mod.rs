@@ -10,12 +10,15 @@
 //! It knows nothing of the grounding algorithm; configs/eval/README.md defines the metrics.
 
 mod cases;
-mod generate;
+pub(crate) mod generate;
 mod homography;
+mod labelled;
 mod masks;
 mod score;
+mod segment;
 mod stereo;
-mod suite;
+pub(crate) mod suite;
+mod track;
 
 use std::path::PathBuf;
 
@@ -42,6 +45,66 @@ enum EvalCommand {
     ///
     /// Example: gaze2act eval score --cases /tmp/eval/object-level/cases.jsonl --json
     Score(ScoreArgs),
+    /// Score the configured segmenter's masks on a suite's cases (robot candidates against the
+    /// target, the ego click against the ego ground truth), whatever grounding would pick.
+    ///
+    /// Examples:
+    ///   gaze2act eval segment --cases /tmp/eval/object-level/cases.jsonl
+    ///   gaze2act eval segment --cases /tmp/eval/object-level/cases.jsonl --config configs/perception-sim-sam.yml --json
+    Segment(SegmentArgs),
+    /// Follow a target through a simulated episode in which the G1's hand reaches onto it,
+    /// scoring each frame's tracked mask against the target's visible pixels.
+    ///
+    /// Examples:
+    ///   gaze2act eval track
+    ///   gaze2act eval track --config configs/perception-sim-sam.yml --seconds 10 --json
+    Track(TrackArgs),
+}
+
+#[derive(Args)]
+struct TrackArgs {
+    /// Scene script (objects, camera, G1); its triggers and duration are ignored.
+    #[arg(long, default_value_os_t = track::default_scene())]
+    scene: PathBuf,
+    /// The scene object to track.
+    #[arg(long, default_value = "cup_a")]
+    object: String,
+    /// Robot camera size WxH.
+    #[arg(long, default_value = "640x480", value_parser = crate::bench_render::parse_size)]
+    size: (u32, u32),
+    /// Episode length and frame rate.
+    #[arg(long, default_value_t = 10.0)]
+    seconds: f64,
+    #[arg(long, default_value_t = 30.0)]
+    rate: f64,
+    /// How far the arm goes toward the reach expert's goal posture (1.1: into the object).
+    #[arg(long, default_value_t = 1.1)]
+    reach: f32,
+    /// Perception config (`tracker:` section); defaults when absent.
+    #[arg(long)]
+    config: Option<PathBuf>,
+    /// Print one JSON object (summary and per-frame scores) instead of a summary.
+    #[arg(long)]
+    json: bool,
+    /// Fail (exit 1) when the median mask IoU is below this.
+    #[arg(long, value_name = "IOU")]
+    min_median: Option<f32>,
+}
+
+#[derive(Args)]
+struct SegmentArgs {
+    /// The cases file written by `eval cases` (simulated suites: they have ground-truth masks).
+    #[arg(long)]
+    cases: PathBuf,
+    /// Perception config (YAML, `grounding.segmenter`); defaults when absent.
+    #[arg(long)]
+    config: Option<PathBuf>,
+    /// Print one JSON object (summaries and per-case scores) instead of a table.
+    #[arg(long)]
+    json: bool,
+    /// Fail (exit 1) when the fraction of cases with a candidate of IoU ≥ 0.5 is below this.
+    #[arg(long, value_name = "FRACTION")]
+    min_candidate: Option<f64>,
 }
 
 #[derive(Args)]
@@ -49,10 +112,19 @@ struct CasesArgs {
     /// A simulated suite (YAML; see configs/eval/README.md).
     #[arg(
         long,
-        required_unless_present_any = ["stereo", "homography"],
-        conflicts_with_all = ["stereo", "homography"]
+        required_unless_present_any = ["stereo", "homography", "labelled"],
+        conflicts_with_all = ["stereo", "homography", "labelled"]
     )]
     suite: Option<PathBuf>,
+    /// Hand-labelled object outlines on real photographs (JSON, e.g.
+    /// tests/fixtures/real-masks/aria-objects.json): one case per object, ego and robot image
+    /// the same photo, for `eval segment` on real imagery.
+    #[arg(long, conflicts_with_all = ["stereo", "homography"])]
+    labelled: Option<PathBuf>,
+    /// `--labelled`: the folder of its photos (default: the shared Aria frames,
+    /// ../shared/fixtures/aria/frames or $GAZE2ACT_DEPS/shared/fixtures/aria/frames).
+    #[arg(long, requires = "labelled")]
+    images: Option<PathBuf>,
     /// Folder with the Middlebury motorcycle pair (motorcycle_left.png, motorcycle_right.png,
     /// motorcycle_disp.npz); ./scripts/setup.sh puts it in $GAZE2ACT_DEPS/fixtures/middlebury.
     #[arg(long, conflicts_with = "homography")]
@@ -115,6 +187,50 @@ struct ScoreArgs {
 
 pub fn run(args: EvalArgs) -> Result<()> {
     match args.command {
+        EvalCommand::Segment(args) => {
+            let segmenter = crate::segment_cmd::configured_segmenter(args.config.as_deref())?;
+            let report = segment::score_segmenter(&args.cases, segmenter.as_ref())?;
+            if args.json {
+                println!("{}", serde_json::to_string(&report)?);
+            } else {
+                print!("{}", segment::render_table(&report));
+            }
+            if let Some(min) = args.min_candidate {
+                anyhow::ensure!(
+                    report.overall.candidate_at_05 >= min,
+                    "{}: {:.3} of cases have a candidate of IoU ≥ 0.5, below --min-candidate {min}",
+                    args.cases.display(),
+                    report.overall.candidate_at_05
+                );
+            }
+            Ok(())
+        }
+        EvalCommand::Track(args) => {
+            let config =
+                gaze2act_perception::PerceptionConfig::from_optional_file(args.config.as_deref())?;
+            let episode = track::TrackEpisode {
+                scene: &args.scene,
+                object: &args.object,
+                size: args.size,
+                seconds: args.seconds,
+                rate_hz: args.rate,
+                reach: args.reach,
+            };
+            let report = track::run_episode(&episode, &config)?;
+            if args.json {
+                println!("{}", serde_json::to_string(&report)?);
+            } else {
+                print!("{}", track::render_summary(&report));
+            }
+            if let Some(min) = args.min_median {
+                let median = report.median_iou.unwrap_or(0.0);
+                anyhow::ensure!(
+                    median >= min,
+                    "median tracked-mask IoU {median:.3} is below --min-median {min}"
+                );
+            }
+            Ok(())
+        }
         EvalCommand::Cases(args) => run_cases(args),
         EvalCommand::Score(args) => {
             let report = score::score_file(&args.cases)?;
@@ -134,10 +250,38 @@ pub fn run(args: EvalArgs) -> Result<()> {
     }
 }
 
+/// The shared Aria RGB frames: beside the checkout, or setup.sh's copy in the deps folder.
+fn aria_frames_dir() -> Option<PathBuf> {
+    let deps = std::env::var_os("GAZE2ACT_DEPS")
+        .map(PathBuf::from)
+        .or_else(|| {
+            std::env::var_os("HOME").map(|h| PathBuf::from(h).join(".cache/gaze2act/deps"))
+        });
+    let roots = [
+        std::env::var_os("GAZE2ACT_ROOT").map(PathBuf::from),
+        Some(PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..")),
+    ];
+    roots
+        .into_iter()
+        .flatten()
+        .map(|r| r.join("../shared/fixtures/aria/frames"))
+        .chain(deps.map(|d| d.join("shared/fixtures/aria/frames")))
+        .find(|d| d.is_dir())
+}
+
 fn run_cases(args: CasesArgs) -> Result<()> {
     std::fs::create_dir_all(args.out.join(cases::PRED_DIR))
         .with_context(|| format!("creating {}", args.out.display()))?;
-    let records = if !args.homography.is_empty() {
+    let records = if let Some(labels) = &args.labelled {
+        let images = match &args.images {
+            Some(dir) => dir.clone(),
+            None => aria_frames_dir().context(
+                "no Aria frames found (../shared/fixtures/aria/frames or \
+                 $GAZE2ACT_DEPS/shared/fixtures/aria/frames): pass --images DIR or run scripts/setup.sh",
+            )?,
+        };
+        labelled::generate_labelled(labels, &images, &args.out)?
+    } else if !args.homography.is_empty() {
         let options = homography::HomographyOptions {
             rotations: args.rotations,
             pairs_per_image: args.pairs_per_image,

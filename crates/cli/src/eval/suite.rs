@@ -325,6 +325,12 @@ pub struct Group {
     /// Override of the suite's ego camera for this group (e.g. a 1024×1024 variant).
     #[serde(default)]
     pub ego_camera: Option<EgoCameraConfig>,
+    /// The G1's arm on the target's side reaches onto the target (the expert's reach posture
+    /// of `gaze2act train`, this fraction of the way, drawn uniformly), and a case is kept only
+    /// when the hand touches or covers the target in the robot view: segmentation where the
+    /// hand meets the object.
+    #[serde(default)]
+    pub hand_on_target: Option<[f64; 2]>,
 }
 
 fn yes() -> bool {
@@ -397,6 +403,8 @@ pub struct SampledCase {
     pub sim_seed: u64,
     /// Where the operator stands around the table, degrees (`head.operator_angles_deg`).
     pub operator_angle_deg: i32,
+    /// The G1's held arm joints (`hand_on_target` groups), else its default posture.
+    pub robot_joints: Option<std::collections::BTreeMap<String, f64>>,
 }
 
 impl Suite {
@@ -592,6 +600,20 @@ impl Suite {
             head_position = h.clear_of_robot(head_position);
         }
         let head_look_at = std::array::from_fn(|k| rest_look_at[k] + dl[k]);
+        let robot_joints = group.hand_on_target.map(|[lo, hi]| {
+            let robot = gaze2act_sim::RobotConfig::default();
+            let held = crate::train::sim_reach::jittered_state(&robot, 0.0, rng);
+            let goal =
+                crate::train::sim_reach::reach_goal(&held, &robot, objects[target_index].pos);
+            let tau = if hi > lo {
+                rng.random_range(lo..hi)
+            } else {
+                lo
+            } as f32;
+            let reach: [f32; crate::train::sim_reach::JOINTS] =
+                std::array::from_fn(|j| held[j] + tau * (goal[j] - held[j]));
+            crate::train::sim_reach::arm_joint_map(&reach)
+        });
         Some(SampledCase {
             objects,
             target,
@@ -601,6 +623,7 @@ impl Suite {
             head_look_at,
             sim_seed: rng.random(),
             operator_angle_deg,
+            robot_joints,
         })
     }
 }

@@ -3,7 +3,8 @@
 //! checkpoints that a later run resumes, then scores it on held-out demonstrations.
 
 mod recordings;
-mod sim_reach;
+mod segmenter;
+pub(crate) mod sim_reach;
 
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -21,16 +22,23 @@ use recordings::RecordingsConfig;
 use sim_reach::SimReachConfig;
 
 #[derive(Args)]
-#[command(after_help = EXAMPLES)]
+#[command(
+    after_help = EXAMPLES,
+    args_conflicts_with_subcommands = true,
+    subcommand_negates_reqs = true
+)]
 pub struct TrainArgs {
+    /// Another model than the policy.
+    #[command(subcommand)]
+    model: Option<TrainModel>,
     /// Training config YAML: the policy's sections (`action_head`, `inputs`, `train`, as in
     /// configs/policy.yml) plus `dataset` (see configs/train-sim-reach.yml).
-    #[arg(long, value_name = "FILE.yml")]
-    config: PathBuf,
+    #[arg(long, value_name = "FILE.yml", required = true)]
+    config: Option<PathBuf>,
     /// Output folder: `checkpoint/` (weights.safetensors, policy.yml, progress.json) and
     /// `report.json`.
-    #[arg(long, value_name = "DIR")]
-    out: PathBuf,
+    #[arg(long, value_name = "DIR", required = true)]
+    out: Option<PathBuf>,
     /// Continue from DIR/checkpoint (its policy.yml is used; the steps go on from its
     /// progress.json up to train.steps).
     #[arg(long)]
@@ -52,6 +60,12 @@ Prints one JSON line at the end (also written to DIR/report.json): the loss at t
 the end, steps per second, and the held-out score. For `sim_reach`, `success_rate` is the
 fraction of held-out episodes whose predicted final posture is nearer the gazed object's expert
 posture than its look-alike's.";
+
+#[derive(clap::Subcommand)]
+enum TrainModel {
+    /// The project's promptable segmenter, on scenes rendered by the simulator.
+    Segmenter(segmenter::SegmenterTrainArgs),
+}
 
 /// Where the demonstrations come from (`dataset.source`).
 #[derive(Debug, Clone, Deserialize)]
@@ -102,17 +116,22 @@ struct EvalReport {
 }
 
 pub fn run(args: TrainArgs) -> Result<()> {
-    let (mut policy_config, dataset) = crate::policy_cmd::read_config(&args.config)?;
+    let (config_path, out) = match (args.model, args.config, args.out) {
+        (Some(TrainModel::Segmenter(segmenter)), _, _) => return segmenter::run(segmenter),
+        (None, Some(config), Some(out)) => (config, out),
+        _ => bail!("`gaze2act train` needs --config and --out (or a model: `train segmenter`)"),
+    };
+    let (mut policy_config, dataset) = crate::policy_cmd::read_config(&config_path)?;
     let dataset: DatasetConfig = serde_yaml::from_value(dataset.context(
         "no `dataset` section: say `dataset: { source: sim_reach }` or `{ source: recordings, paths: [...] }`",
     )?)
-    .with_context(|| format!("{}: dataset", args.config.display()))?;
+    .with_context(|| format!("{}: dataset", config_path.display()))?;
     if let Some(steps) = args.steps {
         policy_config.train.steps = steps;
     }
     let device = gaze2act_policy::parse_device(&args.device)
         .with_context(|| format!("--device {}", args.device))?;
-    let checkpoint_dir = args.out.join("checkpoint");
+    let checkpoint_dir = out.join("checkpoint");
     let resumed = if args.resume {
         let (policy, progress) = Policy::load(&checkpoint_dir, device)
             .with_context(|| format!("--resume: loading {}", checkpoint_dir.display()))?;
@@ -127,7 +146,7 @@ pub fn run(args: TrainArgs) -> Result<()> {
     } else {
         None
     };
-    let base_dir = args.config.parent().map(Path::to_owned);
+    let base_dir = config_path.parent().map(Path::to_owned);
     let data_config = resumed.as_ref().map_or(&policy_config, |(p, _)| &p.config);
     let data = load_data(&dataset, data_config, base_dir)?;
     if data.train.is_empty() {
@@ -192,7 +211,7 @@ pub fn run(args: TrainArgs) -> Result<()> {
     let window = (losses.len() / 20).max(1);
     let mean = |xs: &[f64]| xs.iter().sum::<f64>() / xs.len().max(1) as f64;
     let report = Report {
-        config: args.config.display().to_string(),
+        config: config_path.display().to_string(),
         device: format!("{device:?}"),
         steps: trainer.progress.step,
         resumed_from,
@@ -205,7 +224,7 @@ pub fn run(args: TrainArgs) -> Result<()> {
         eval,
     };
     let line = serde_json::to_string(&report)?;
-    std::fs::write(args.out.join("report.json"), &line)?;
+    std::fs::write(out.join("report.json"), &line)?;
     println!("{line}");
     Ok(())
 }

@@ -309,7 +309,11 @@ fn render_episode(
 }
 
 /// The held posture of [`RobotConfig`] in GR00T's joint order, each arm joint jittered.
-fn jittered_state(robot: &RobotConfig, jitter: f64, rng: &mut ChaCha8Rng) -> [f32; JOINTS] {
+pub(crate) fn jittered_state(
+    robot: &RobotConfig,
+    jitter: f64,
+    rng: &mut ChaCha8Rng,
+) -> [f32; JOINTS] {
     let mut state = [0f32; JOINTS];
     for (side, start) in [("left", LEFT_ARM), ("right", RIGHT_ARM)] {
         for (j, name) in ARM_JOINTS.iter().enumerate() {
@@ -330,7 +334,7 @@ fn jittered_state(robot: &RobotConfig, jitter: f64, rng: &mut ChaCha8Rng) -> [f3
 }
 
 /// The arm joints of a state by G1 joint name (the 29-DoF G1 has no Dex3 hands to set).
-fn arm_joint_map(state: &[f32; JOINTS]) -> std::collections::BTreeMap<String, f64> {
+pub(crate) fn arm_joint_map(state: &[f32; JOINTS]) -> std::collections::BTreeMap<String, f64> {
     let mut joints = std::collections::BTreeMap::new();
     for (side, start) in [("left", LEFT_ARM), ("right", RIGHT_ARM)] {
         for (j, name) in ARM_JOINTS.iter().enumerate() {
@@ -342,7 +346,11 @@ fn arm_joint_map(state: &[f32; JOINTS]) -> std::collections::BTreeMap<String, f6
 
 /// The expert's goal posture for an object at world `pos`: the arm on its side turns toward
 /// it and stretches with its distance; that hand closes.
-fn reach_goal(state: &[f32; JOINTS], robot: &RobotConfig, pos: [f64; 2]) -> [f32; JOINTS] {
+pub(crate) fn reach_goal(
+    state: &[f32; JOINTS],
+    robot: &RobotConfig,
+    pos: [f64; 2],
+) -> [f32; JOINTS] {
     let yaw = robot.yaw_deg.to_radians();
     let (dx, dy) = (pos[0] - robot.pelvis_pos[0], pos[1] - robot.pelvis_pos[1]);
     // The object in the robot frame: x forward, y to the left.

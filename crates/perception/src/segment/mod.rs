@@ -5,9 +5,11 @@
 
 mod graph;
 mod labels;
+mod sim_sam;
 
 pub use graph::{GraphSegmenter, GraphSegmenterConfig};
 pub use labels::LabelMap;
+pub use sim_sam::{SimSamSegmenter, SimSamSegmenterConfig, resolve_model_dir};
 
 use gaze2act_messages::PixelPoint;
 use image::RgbImage;
@@ -39,6 +41,14 @@ pub trait Segmenter: Send + Sync {
 
     /// Point prompt: masks containing `point`, finest first, sized like the image.
     fn at_point(&self, image: &RgbImage, point: PixelPoint) -> Result<Vec<Mask>, PerceptionError>;
+
+    /// Mask prompt, for tracking (SAM2-style): the object's mask in `image` given `prior`, its
+    /// mask carried into this frame by the motion. `None` when the backend has no prompted
+    /// mode (the tracker then snaps to its own segments).
+    fn from_mask(&self, image: &RgbImage, prior: &Mask) -> Result<Option<Mask>, PerceptionError> {
+        let _ = (image, prior);
+        Ok(None)
+    }
 }
 
 /// What automatic segmentation found in one image.
@@ -56,6 +66,9 @@ pub struct AutomaticMasks {
 pub enum SegmenterConfig {
     /// Graph-based (Felzenszwalb–Huttenlocher) segmentation at several thresholds (the default).
     Graph(GraphSegmenterConfig),
+    /// SimSam, the project's promptable segmenter trained on its simulator (SAM's automatic
+    /// mask generator for candidates, a zoomed click for point prompts).
+    SimSam(SimSamSegmenterConfig),
 }
 
 impl Default for SegmenterConfig {
@@ -65,9 +78,18 @@ impl Default for SegmenterConfig {
 }
 
 impl SegmenterConfig {
+    /// The `backend:` tag, e.g. `graph`.
+    pub fn backend_name(&self) -> &'static str {
+        match self {
+            Self::Graph(_) => "graph",
+            Self::SimSam(_) => "sim_sam",
+        }
+    }
+
     pub fn build(&self) -> Result<Box<dyn Segmenter>, PerceptionError> {
         match self {
             Self::Graph(c) => Ok(Box::new(GraphSegmenter::new(c.clone())?)),
+            Self::SimSam(c) => Ok(Box::new(SimSamSegmenter::new(c)?)),
         }
     }
 }

@@ -57,6 +57,14 @@ pub struct TrackerConfig {
     /// The snapped mask is kept only when its area is within this relative change of the moved
     /// mask's and overlaps it by IoU ≥ 0.6; otherwise the moved mask is used. Default 0.3.
     pub refine_max_area_change: f32,
+    /// A promptable segmenter that re-segments the target each frame from its carried mask
+    /// (SAM2-style, [`crate::segment::Segmenter::from_mask`]), e.g. `{backend: sim_sam}`. Its
+    /// mask is taken when it overlaps the carried one by IoU ≥ `segmenter_min_iou` (a hand
+    /// touching the object stays out of it); otherwise the segment snapping above decides.
+    /// Default none: the snapping only.
+    pub segmenter: Option<crate::segment::SegmenterConfig>,
+    /// Default 0.5.
+    pub segmenter_min_iou: f32,
     /// `p_t` is re-found within this many pixels of where the motion carries it, by matching the
     /// patch around it at grounding time. 0 only carries it. Default 2.
     pub point_search_px: u32,
@@ -83,6 +91,8 @@ impl Default for TrackerConfig {
             refine_threshold: 200.0,
             refine_motion_weight: 0.4,
             refine_max_area_change: 0.3,
+            segmenter: None,
+            segmenter_min_iou: 0.5,
             point_search_px: 2,
             point_patch_px: 4,
         }

@@ -6,9 +6,11 @@
 //!    around the constant-velocity prediction, coarse to fine over a box-filtered pyramid of the
 //!    window, with a truncated colour difference that an occluder cannot dominate, and a few
 //!    scales at the finest level. The score is the fraction of template pixels that match.
-//! 2. **Shape**: the mask moved by that motion is snapped to a graph segmentation of the window
-//!    around it: segments mostly inside it whose colours are more like the object's than the
-//!    surrounding ring's (colour histograms) make the new mask.
+//! 2. **Shape**: with a promptable segmenter configured (`tracker.segmenter`), the moved mask
+//!    prompts it ([`Segmenter::from_mask`]) and its answer is the new mask when the two agree.
+//!    Otherwise the moved mask is snapped to a graph segmentation of the window around it:
+//!    segments mostly inside it whose colours are more like the object's than the surrounding
+//!    ring's (colour histograms) make the new mask.
 //! 3. **Point**: `p_t` is carried by the motion, then re-found within a few pixels by matching
 //!    the patch around it at grounding time; `point_in_mask` needs it inside the new mask and
 //!    its neighbourhood visible.
@@ -37,7 +39,7 @@ use self::colour::ColourModel;
 use self::matcher::{Match, Query};
 use self::pose::Pose;
 use self::template::{Sample, Template};
-use crate::segment::{GraphSegmenter, GraphSegmenterConfig};
+use crate::segment::{GraphSegmenter, GraphSegmenterConfig, Segmenter};
 use crate::{Mask, PerceptionError};
 
 /// One slot's target in a frame, as [`MaskTracker::update`] reports it.
@@ -66,6 +68,8 @@ pub struct TrackedTarget {
 pub struct MaskTracker {
     config: TrackerConfig,
     segmenter: GraphSegmenter,
+    /// `tracker.segmenter`, when configured.
+    prompted: Option<Box<dyn Segmenter>>,
     slots: BTreeMap<u8, Slot>,
 }
 
@@ -111,9 +115,11 @@ impl MaskTracker {
             min_segment_px: 6,
             ..GraphSegmenterConfig::default()
         })?;
+        let prompted = config.segmenter.as_ref().map(|c| c.build()).transpose()?;
         Ok(Self {
             config,
             segmenter,
+            prompted,
             slots: BTreeMap::new(),
         })
     }
@@ -228,6 +234,7 @@ impl MaskTracker {
             out.push(step(
                 &self.config,
                 &self.segmenter,
+                self.prompted.as_deref(),
                 id,
                 slot,
                 frame,
@@ -242,6 +249,7 @@ impl MaskTracker {
 fn step(
     config: &TrackerConfig,
     segmenter: &GraphSegmenter,
+    prompted: Option<&dyn Segmenter>,
     id: u8,
     slot: &mut Slot,
     frame: &RgbImage,
@@ -310,7 +318,15 @@ fn step(
         return Ok(report(id, status, slot));
     };
 
-    let mask = if config.refine {
+    let reshaped = match prompted {
+        Some(p) => p
+            .from_mask(frame, &moved)?
+            .filter(|m| m.iou(&moved) >= config.segmenter_min_iou),
+        None => None,
+    };
+    let mask = if let Some(mask) = reshaped {
+        mask
+    } else if config.refine {
         let rules = refine::Rules {
             motion_weight: config.refine_motion_weight,
             max_area_change: config.refine_max_area_change,

@@ -1,0 +1,26 @@
+# Grounding with the project's learned segmenter, SimSam (models/sim-sam, trained on the simulator
+# by `gaze2act train segmenter --config configs/train-segmenter.yml`), and sparse learned matches
+# (xfeat, as configs/perception-xfeat.yml). SimSam gives the ego click's masks and the robot
+# frame's candidates (SAM's automatic mask generator), and reshapes tracked masks each frame.
+# Every key: crates/perception/src/grounding/config.rs and crates/perception/src/segment/sim_sam.rs.
+grounding:
+  features: { backend: handcrafted }
+  segmenter: { backend: sim_sam, model: models/sim-sam }
+  matcher: { backend: xfeat }
+fixation:
+  max_velocity_px_s: 400   # ego px/s; faster samples are saccades
+  min_duration_s: 0.1      # a fixation lasts at least this long
+  max_age_s: 0.5           # and ended at most this long before the trigger
+
+tracker:
+  search_radius_px: 24     # motion per frame beyond the constant-velocity prediction
+  hold_s: 1.0              # an occluded target is `held` this long, then `lost`
+  segmenter: { backend: sim_sam, model: models/sim-sam }   # reshape the carried mask each frame
+
+prompt:
+  # contour          = object-level tasks (pick, handover): the paper's default.
+  # contour+heatmap  = part-level tasks (grasp the handle): adds a Gaussian at p_t inside m_t.
+  # heatmap | none   = ablations. Env MODE on the prompt-renderer node overrides this line.
+  mode: contour
+  thickness_px: 3
+  sigma_px: 12

@@ -1,0 +1,184 @@
+//! The `sim_sam` segmenter backend with the checkout's trained model (models/sim-sam, made by
+//! `gaze2act train segmenter`; never retrained here) on a real simulated robot frame
+//! (`fixtures/tracker_*.png`): it loads, its masks score against the frame's ground truth, bad
+//! input is refused with an error naming what was wrong, and a missing model says where it was
+//! looked for and how to make one.
+
+use std::path::PathBuf;
+
+use gaze2act_messages::PixelPoint;
+use gaze2act_perception::segment::{Segmenter, SimSamSegmenter, SimSamSegmenterConfig};
+use gaze2act_perception::{Mask, PerceptionError};
+use image::RgbImage;
+
+fn fixture(name: &str) -> PathBuf {
+    std::env::var_os("CARGO_MANIFEST_DIR")
+        .map_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")), PathBuf::from)
+        .join("tests/fixtures")
+        .join(name)
+}
+
+fn frame() -> RgbImage {
+    image::open(fixture("tracker_robot.png"))
+        .expect("fixture frame")
+        .to_rgb8()
+}
+
+fn truth(name: &str) -> Mask {
+    let gray = image::open(fixture(&format!("tracker_{name}.png")))
+        .expect("fixture mask")
+        .to_luma8();
+    Mask::from_gray(&gray)
+}
+
+/// The committed model, found from the checkout (the test's working directory is the crate).
+fn segmenter() -> SimSamSegmenter {
+    SimSamSegmenter::new(&SimSamSegmenterConfig::default())
+        .expect("models/sim-sam loads (it is committed; see models/README.md)")
+}
+
+// Floors under what the committed model measured on this frame (the test prints it; worst
+// object: click 0.016, unfiltered candidate 0.23, mask prompt 0.77): a retrained model below
+// them is worse than the one shipped. Its clicks are poor at this frame's scale (320×240, so
+// the click window is upsampled 3.5×); its mask prompt, what the tracker uses, is good.
+const CLICK_FLOOR: f32 = 0.01;
+const CANDIDATE_FLOOR: f32 = 0.15;
+const TRACK_FLOOR: f32 = 0.7;
+
+fn best_iou(masks: &[Mask], truth: &Mask) -> f32 {
+    masks.iter().map(|m| m.iou(truth)).fold(0.0, f32::max)
+}
+
+const OBJECTS: [&str; 3] = ["cup_a", "cup_b", "bowl_white"];
+
+#[test]
+fn a_click_gives_a_mask_of_the_object_clicked() {
+    let s = segmenter();
+    let image = frame();
+    for name in OBJECTS {
+        let gt = truth(name);
+        let click = gt.interior_point().expect("object visible");
+        let masks = s.at_point(&image, click).expect("point prompt");
+        assert!(!masks.is_empty(), "{name}: no mask at {click:?}");
+        for m in &masks {
+            assert_eq!((m.width(), m.height()), image.dimensions());
+            assert!(!m.is_empty(), "{name}: an empty mask");
+        }
+        let iou = best_iou(&masks, &gt);
+        eprintln!("{name}: {} masks, best IoU {iou:.3}", masks.len());
+        // The mask is about what was clicked: it overlaps the object more than any other.
+        for other in OBJECTS.iter().filter(|o| **o != name) {
+            let wrong = best_iou(&masks, &truth(other));
+            assert!(
+                iou > wrong,
+                "{name}: IoU {iou:.3} but {wrong:.3} with {other}"
+            );
+        }
+        assert!(
+            iou >= CLICK_FLOOR,
+            "{name}: best point-prompted IoU {iou:.3}"
+        );
+    }
+}
+
+#[test]
+fn automatic_masks_are_well_formed_and_the_tracker_prompt_stays_on_the_object() {
+    let image = frame();
+    let found = segmenter().automatic(&image).expect("automatic masks");
+    let floor = SimSamSegmenterConfig::default().min_area_px;
+    for m in found.candidates.iter().chain(&found.objects) {
+        assert_eq!((m.width(), m.height()), image.dimensions());
+        assert!(m.area() >= floor);
+    }
+    for o in &found.objects {
+        assert!(found.candidates.contains(o), "whole objects are candidates");
+    }
+    // With every mask kept (no predicted-IoU or stability filter), the grid's clicks cover
+    // each object.
+    let all = SimSamSegmenter::new(&SimSamSegmenterConfig {
+        pred_iou_threshold: 0.0,
+        stability_threshold: 0.0,
+        ..SimSamSegmenterConfig::default()
+    })
+    .expect("model");
+    let candidates = all.candidates(&image).expect("candidates");
+    eprintln!(
+        "{} candidates with the defaults, {} unfiltered",
+        found.candidates.len(),
+        candidates.len()
+    );
+    let s = segmenter();
+    for name in OBJECTS {
+        let gt = truth(name);
+        let iou = best_iou(&candidates, &gt);
+        // The mask prompt: given the true mask, the answer stays on the object.
+        let again = s
+            .from_mask(&image, &gt)
+            .expect("mask prompt")
+            .expect("a mask");
+        eprintln!(
+            "{name}: best unfiltered candidate IoU {iou:.3}, from_mask IoU {:.3}",
+            again.iou(&gt)
+        );
+        assert!(
+            iou >= CANDIDATE_FLOOR,
+            "{name}: best candidate IoU {iou:.3}"
+        );
+        assert!(
+            again.iou(&gt) >= TRACK_FLOOR,
+            "{name}: from_mask IoU {:.3}",
+            again.iou(&gt)
+        );
+    }
+}
+
+#[test]
+fn bad_input_is_refused_with_what_was_wrong() {
+    let s = segmenter();
+    let image = frame();
+    for p in [
+        PixelPoint::new(f32::NAN, 10.0),
+        PixelPoint::new(-1.0, 10.0),
+        PixelPoint::new(10.0, 240.0),
+    ] {
+        match s.at_point(&image, p) {
+            Err(PerceptionError::Invalid { what, .. }) => assert_eq!(what, "point prompt"),
+            other => panic!("{p:?}: {other:?}"),
+        }
+    }
+    let empty = RgbImage::new(0, 0);
+    assert!(matches!(
+        s.candidates(&empty),
+        Err(PerceptionError::EmptyImage { .. })
+    ));
+    let small = Mask::from_fn(10, 10, |_, _| true);
+    assert!(matches!(
+        s.from_mask(&image, &small),
+        Err(PerceptionError::MaskSize { .. })
+    ));
+    // An empty prior has nothing to follow.
+    let none = Mask::from_fn(image.width(), image.height(), |_, _| false);
+    assert!(s.from_mask(&image, &none).expect("empty prior").is_none());
+    // Tiny images (smaller than a model patch) still answer.
+    let tiny = RgbImage::from_pixel(3, 2, image::Rgb([120, 40, 40]));
+    s.at_point(&tiny, PixelPoint::new(1.5, 1.0))
+        .expect("tiny image");
+}
+
+#[test]
+fn a_missing_model_says_where_it_looked_and_how_to_train_one() {
+    let config = SimSamSegmenterConfig {
+        model: PathBuf::from("no/such/sim-sam"),
+        ..SimSamSegmenterConfig::default()
+    };
+    let err = SimSamSegmenter::new(&config).err().expect("no model there");
+    let text = err.to_string();
+    assert!(text.contains("no/such/sim-sam"), "{text}");
+    assert!(text.contains("gaze2act train segmenter"), "{text}");
+    let config = SimSamSegmenterConfig {
+        point_window: 0.0,
+        ..SimSamSegmenterConfig::default()
+    };
+    let err = SimSamSegmenter::new(&config).err().expect("bad window");
+    assert!(err.to_string().contains("point_window"), "{err}");
+}

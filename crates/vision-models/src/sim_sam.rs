@@ -1,0 +1,830 @@
+//! SimSam: gaze2act's own promptable segmenter, trained on the simulator
+//! (`gaze2act train segmenter`). SAM's design at a size a CPU runs: a small convolutional image
+//! encoder with a transformer for context, and SAM's own prompt encoder and mask decoder
+//! ([`crate::sam`]) with multi-mask output and a predicted IoU.
+//!
+//! - `image_encoder`: a stride-2 stem, inverted-residual stages at strides 4, 8 and 16, a few
+//!   transformer blocks at stride 16 (a depthwise-convolution position encoding before each),
+//!   and a neck that adds the upsampled stride-16 context to the stride-8 features:
+//!   `[B, 3, S, S]` → `[B, hidden_size, S/8, S/8]`.
+//! - `shared_image_embedding`, `prompt_encoder`, `mask_decoder`: SAM's modules and key names;
+//!   the masks come out at stride 2.
+//!
+//! The input is always `image_size`² (the image resized so its longer side fits, padded
+//! bottom-right, as SAM does), so the positional embedding's grid never changes between training
+//! and use.
+
+use std::path::Path;
+
+use image::RgbImage;
+use serde::{Deserialize, Serialize};
+use tch::nn::{self, Module};
+use tch::{Device, Kind, Tensor};
+
+use crate::error::{Result, VisionError};
+use crate::sam::{
+    self, Activation, MaskDecoder, MaskDecoderConfig, MaskPrediction, PositionalEmbedding,
+    Preprocessed, PromptEncoder, PromptEncoderConfig, PromptTensors,
+};
+use crate::weights::Checkpoint;
+
+const MODEL: &str = "SimSam";
+const WEIGHTS_HINT: &str = "; SimSam is gaze2act's own segmenter: use the committed \
+    models/sim-sam/ or train one with `gaze2act train segmenter --config \
+    configs/train-segmenter.yml --out DIR`";
+
+/// The image encoder's layout.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct EncoderConfig {
+    /// Channels of the stride-2 stem.
+    pub stem_channels: usize,
+    /// Channels of the stages at strides 4, 8 and 16.
+    pub stage_channels: [usize; 3],
+    /// Blocks per stage after its downsampling block.
+    pub stage_depths: [usize; 3],
+    /// Hidden-channel multiple of the inverted-residual blocks.
+    pub expansion: usize,
+    /// Transformer blocks at stride 16 and their heads.
+    pub context_layers: usize,
+    pub context_heads: usize,
+    /// Groups of the group norms (every channel count must be a multiple of it).
+    pub norm_groups: usize,
+}
+
+impl Default for EncoderConfig {
+    fn default() -> Self {
+        EncoderConfig {
+            stem_channels: 24,
+            stage_channels: [32, 64, 128],
+            stage_depths: [1, 2, 2],
+            expansion: 3,
+            context_layers: 2,
+            context_heads: 4,
+            norm_groups: 8,
+        }
+    }
+}
+
+/// The whole model's config (`config.json` beside the weights).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct Config {
+    /// Side of the square input, pixels (a multiple of 16).
+    pub image_size: usize,
+    pub encoder: EncoderConfig,
+    /// Width of the image embedding, the prompt embeddings and the decoder.
+    pub hidden_size: usize,
+    /// Channels of the mask-prompt downscaling.
+    pub mask_input_channels: usize,
+    pub decoder_layers: usize,
+    pub decoder_heads: usize,
+    pub decoder_mlp_dim: usize,
+    pub num_multimask_outputs: usize,
+    pub iou_head_hidden_dim: usize,
+}
+
+impl Default for Config {
+    fn default() -> Self {
+        Config {
+            image_size: 384,
+            encoder: EncoderConfig::default(),
+            hidden_size: 128,
+            mask_input_channels: 16,
+            decoder_layers: 2,
+            decoder_heads: 4,
+            decoder_mlp_dim: 512,
+            num_multimask_outputs: 3,
+            iou_head_hidden_dim: 128,
+        }
+    }
+}
+
+impl Config {
+    /// The stride of the image embedding.
+    pub const EMBEDDING_STRIDE: usize = 8;
+
+    /// Side of the image-embedding grid.
+    pub fn grid(&self) -> usize {
+        self.image_size / Self::EMBEDDING_STRIDE
+    }
+
+    /// Side of the low-resolution masks (4× the grid: stride 2).
+    pub fn mask_side(&self) -> usize {
+        4 * self.grid()
+    }
+
+    pub fn prompt_encoder_config(&self) -> PromptEncoderConfig {
+        PromptEncoderConfig {
+            hidden_size: self.hidden_size,
+            image_size: self.image_size,
+            patch_size: Self::EMBEDDING_STRIDE,
+            mask_input_channels: self.mask_input_channels,
+            num_point_embeddings: 4,
+            hidden_act: Activation::Gelu,
+            layer_norm_eps: 1e-6,
+        }
+    }
+
+    pub fn mask_decoder_config(&self) -> MaskDecoderConfig {
+        MaskDecoderConfig {
+            hidden_size: self.hidden_size,
+            hidden_act: Activation::Relu,
+            mlp_dim: self.decoder_mlp_dim,
+            num_hidden_layers: self.decoder_layers,
+            num_attention_heads: self.decoder_heads,
+            attention_downsample_rate: 2,
+            num_multimask_outputs: self.num_multimask_outputs,
+            iou_head_depth: 3,
+            iou_head_hidden_dim: self.iou_head_hidden_dim,
+            layer_norm_eps: 1e-6,
+        }
+    }
+
+    pub fn from_json_file(path: &Path) -> Result<Self> {
+        let text = std::fs::read_to_string(path).map_err(|source| VisionError::Io {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        serde_json::from_str(&text).map_err(|e| VisionError::Config {
+            model: MODEL,
+            detail: format!("{}: {e}", path.display()),
+        })
+    }
+
+    pub fn validate(&self) -> Result<()> {
+        let bad = |detail: String| {
+            Err(VisionError::Config {
+                model: MODEL,
+                detail,
+            })
+        };
+        let e = &self.encoder;
+        if self.image_size == 0 || !self.image_size.is_multiple_of(16) {
+            return bad(format!(
+                "image_size {} must be a positive multiple of 16",
+                self.image_size
+            ));
+        }
+        let g = e.norm_groups.max(1);
+        let mut channels = vec![e.stem_channels];
+        channels.extend(e.stage_channels);
+        channels.extend(e.stage_channels.map(|c| c * e.expansion.max(1)));
+        channels.push(self.hidden_size);
+        if let Some(c) = channels.iter().find(|&&c| c == 0 || !c.is_multiple_of(g)) {
+            return bad(format!(
+                "every channel count must be a positive multiple of norm_groups {g}; {c} is not"
+            ));
+        }
+        let context = e.stage_channels[2];
+        if e.context_heads == 0 || !context.is_multiple_of(e.context_heads) {
+            return bad(format!(
+                "stage_channels[2] {context} must be a multiple of context_heads {}",
+                e.context_heads
+            ));
+        }
+        self.prompt_encoder_config().validate()?;
+        self.mask_decoder_config().validate()
+    }
+}
+
+fn group_norm(vs: nn::Path, groups: usize, channels: usize) -> nn::GroupNorm {
+    nn::group_norm(vs, groups as i64, channels as i64, Default::default())
+}
+
+fn conv(vs: nn::Path, c_in: usize, c_out: usize, k: i64, stride: i64, groups: usize) -> nn::Conv2D {
+    nn::conv2d(
+        vs,
+        c_in as i64,
+        c_out as i64,
+        k,
+        nn::ConvConfig {
+            stride,
+            padding: k / 2,
+            groups: groups as i64,
+            bias: false,
+            ..Default::default()
+        },
+    )
+}
+
+/// A convolution, a group norm and (optionally) GELU.
+struct ConvNorm {
+    conv: nn::Conv2D,
+    norm: nn::GroupNorm,
+    act: bool,
+}
+
+impl ConvNorm {
+    #[allow(clippy::too_many_arguments)]
+    fn new(
+        vs: nn::Path,
+        c_in: usize,
+        c_out: usize,
+        k: i64,
+        stride: i64,
+        depthwise: bool,
+        act: bool,
+        groups: usize,
+    ) -> Self {
+        let conv_groups = if depthwise { c_in } else { 1 };
+        ConvNorm {
+            conv: conv(&vs / "conv", c_in, c_out, k, stride, conv_groups),
+            norm: group_norm(&vs / "norm", groups, c_out),
+            act,
+        }
+    }
+
+    fn forward(&self, xs: &Tensor) -> Tensor {
+        let ys = self.norm.forward(&self.conv.forward(xs));
+        if self.act { ys.gelu("none") } else { ys }
+    }
+}
+
+/// MobileNetV2's inverted residual: 1×1 expand, 3×3 depthwise (strided to downsample),
+/// 1×1 project; a skip when the shape stays.
+struct InvertedResidual {
+    expand: ConvNorm,
+    depthwise: ConvNorm,
+    project: ConvNorm,
+    skip: bool,
+}
+
+impl InvertedResidual {
+    fn new(vs: nn::Path, c_in: usize, c_out: usize, stride: i64, e: &EncoderConfig) -> Self {
+        let hidden = c_in * e.expansion.max(1);
+        let g = e.norm_groups;
+        InvertedResidual {
+            expand: ConvNorm::new(&vs / "expand", c_in, hidden, 1, 1, false, true, g),
+            depthwise: ConvNorm::new(&vs / "depthwise", hidden, hidden, 3, stride, true, true, g),
+            project: ConvNorm::new(&vs / "project", hidden, c_out, 1, 1, false, false, g),
+            skip: stride == 1 && c_in == c_out,
+        }
+    }
+
+    fn forward(&self, xs: &Tensor) -> Tensor {
+        let ys = self
+            .project
+            .forward(&self.depthwise.forward(&self.expand.forward(xs)));
+        if self.skip { ys + xs } else { ys }
+    }
+}
+
+struct Stage {
+    blocks: Vec<InvertedResidual>,
+}
+
+/// A pre-norm transformer block over the stride-16 grid, with a depthwise 3×3 convolution as
+/// its position encoding (so any grid works).
+struct ContextBlock {
+    position: nn::Conv2D,
+    norm1: nn::LayerNorm,
+    qkv: nn::Linear,
+    proj: nn::Linear,
+    norm2: nn::LayerNorm,
+    fc1: nn::Linear,
+    fc2: nn::Linear,
+    heads: i64,
+}
+
+impl ContextBlock {
+    fn new(vs: nn::Path, c: usize, heads: usize) -> Self {
+        let ci = c as i64;
+        let position = nn::conv2d(
+            &vs / "position",
+            ci,
+            ci,
+            3,
+            nn::ConvConfig {
+                padding: 1,
+                groups: ci,
+                ..Default::default()
+            },
+        );
+        ContextBlock {
+            position,
+            norm1: nn::layer_norm(&vs / "norm1", vec![ci], Default::default()),
+            qkv: nn::linear(&vs / "qkv", ci, 3 * ci, Default::default()),
+            proj: nn::linear(&vs / "proj", ci, ci, Default::default()),
+            norm2: nn::layer_norm(&vs / "norm2", vec![ci], Default::default()),
+            fc1: nn::linear(&vs / "fc1", ci, 4 * ci, Default::default()),
+            fc2: nn::linear(&vs / "fc2", 4 * ci, ci, Default::default()),
+            heads: heads as i64,
+        }
+    }
+
+    /// `[B, C, h, w]` → same.
+    fn forward(&self, xs: &Tensor) -> Tensor {
+        let (b, c, h, w) = xs.size4().expect("4-d, checked by the encoder");
+        let xs = xs + self.position.forward(xs);
+        let tokens = xs.flatten(2, 3).transpose(1, 2); // [B, N, C]
+        let n = h * w;
+        let d = c / self.heads;
+        let qkv = self
+            .qkv
+            .forward(&self.norm1.forward(&tokens))
+            .view([b, n, 3, self.heads, d])
+            .permute([2, 0, 3, 1, 4]);
+        let (q, k, v) = (qkv.get(0), qkv.get(1), qkv.get(2));
+        let attn = Tensor::scaled_dot_product_attention(
+            &q,
+            &k,
+            &v,
+            None::<Tensor>,
+            0.0,
+            false,
+            None,
+            false,
+        );
+        let attn = attn.transpose(1, 2).reshape([b, n, c]);
+        let tokens = &tokens + self.proj.forward(&attn);
+        let mlp = self
+            .fc2
+            .forward(&self.fc1.forward(&self.norm2.forward(&tokens)).gelu("none"));
+        let tokens = tokens + mlp;
+        tokens.transpose(1, 2).reshape([b, c, h, w])
+    }
+}
+
+/// Adds the upsampled stride-16 context to the stride-8 features.
+struct Neck {
+    lateral: nn::Conv2D,
+    top: nn::Conv2D,
+    fuse: ConvNorm,
+}
+
+/// The image encoder (`image_encoder`).
+pub struct ImageEncoder {
+    stem: ConvNorm,
+    stages: Vec<Stage>,
+    context: Vec<ContextBlock>,
+    neck: Neck,
+    image_size: i64,
+}
+
+impl ImageEncoder {
+    pub fn new(vs: nn::Path, config: &Config) -> Self {
+        let e = &config.encoder;
+        let g = e.norm_groups;
+        let stem = ConvNorm::new(&vs / "stem", 3, e.stem_channels, 3, 2, false, true, g);
+        let mut c_in = e.stem_channels;
+        let stages_vs = &vs / "stages";
+        let mut stages = Vec::new();
+        for (i, (&c, &depth)) in e.stage_channels.iter().zip(&e.stage_depths).enumerate() {
+            let blocks_vs = &stages_vs / i / "blocks";
+            let mut blocks = vec![InvertedResidual::new(&blocks_vs / 0, c_in, c, 2, e)];
+            for j in 1..=depth {
+                blocks.push(InvertedResidual::new(&blocks_vs / j, c, c, 1, e));
+            }
+            stages.push(Stage { blocks });
+            c_in = c;
+        }
+        let context = (0..e.context_layers)
+            .map(|i| ContextBlock::new(&vs / "context" / i, c_in, e.context_heads))
+            .collect();
+        let d = config.hidden_size;
+        let neck_vs = &vs / "neck";
+        let neck = Neck {
+            lateral: conv(&neck_vs / "lateral", e.stage_channels[1], d, 1, 1, 1),
+            top: conv(&neck_vs / "top", e.stage_channels[2], d, 1, 1, 1),
+            fuse: ConvNorm::new(&neck_vs / "fuse", d, d, 3, 1, false, false, g),
+        };
+        ImageEncoder {
+            stem,
+            stages,
+            context,
+            neck,
+            image_size: config.image_size as i64,
+        }
+    }
+
+    /// `[B, 3, S, S]` normalised pixels → `[B, hidden_size, S/8, S/8]`. Records gradients.
+    pub fn forward(&self, pixels: &Tensor) -> Result<Tensor> {
+        let s = pixels.size();
+        let size = self.image_size;
+        if s.len() != 4 || s[0] == 0 || s[1] != 3 || s[2] != size || s[3] != size {
+            return Err(VisionError::shape(
+                MODEL,
+                "pixels",
+                format!("[B, 3, {size}, {size}]"),
+                s,
+            ));
+        }
+        let mut xs = self.stem.forward(pixels);
+        let mut stride8 = None;
+        for (i, stage) in self.stages.iter().enumerate() {
+            for block in &stage.blocks {
+                xs = block.forward(&xs);
+            }
+            if i == 1 {
+                stride8 = Some(xs.shallow_clone());
+            }
+        }
+        for block in &self.context {
+            xs = block.forward(&xs);
+        }
+        let stride8 = stride8.expect("three stages");
+        let (_, _, h8, w8) = stride8.size4().expect("4-d");
+        let top = self
+            .neck
+            .top
+            .forward(&xs)
+            .upsample_bilinear2d([h8, w8], false, None, None);
+        Ok(self
+            .neck
+            .fuse
+            .forward(&(self.neck.lateral.forward(&stride8) + top)))
+    }
+}
+
+/// The model. Build with [`SimSam::new`] for training, or [`SimSam::load`] to use.
+pub struct SimSam {
+    shared_image_embedding: PositionalEmbedding,
+    image_encoder: ImageEncoder,
+    prompt_encoder: PromptEncoder,
+    mask_decoder: MaskDecoder,
+    config: Config,
+}
+
+/// The file names of a trained model's folder.
+pub const CONFIG_FILE: &str = "config.json";
+pub const WEIGHTS_FILE: &str = "model.safetensors";
+
+impl SimSam {
+    /// The variables under `vs`, freshly initialised (for training).
+    pub fn new(vs: nn::Path, config: &Config) -> Result<Self> {
+        config.validate()?;
+        Ok(SimSam {
+            shared_image_embedding: PositionalEmbedding::new(
+                &vs / "shared_image_embedding",
+                config.hidden_size / 2,
+                1.0,
+            ),
+            image_encoder: ImageEncoder::new(&vs / "image_encoder", config),
+            prompt_encoder: PromptEncoder::new(
+                &vs / "prompt_encoder",
+                &config.prompt_encoder_config(),
+            )?,
+            mask_decoder: MaskDecoder::new(&vs / "mask_decoder", &config.mask_decoder_config())?,
+            config: config.clone(),
+        })
+    }
+
+    /// A trained model's folder (`config.json` + `model.safetensors`), strictly: every variable
+    /// must be in the file with its shape, and the file must hold nothing else.
+    pub fn load(dir: &Path, device: Device) -> Result<Self> {
+        let config_path = dir.join(CONFIG_FILE);
+        if !config_path.is_file() {
+            return Err(VisionError::Config {
+                model: MODEL,
+                detail: format!(
+                    "no trained model in {} ({CONFIG_FILE} is missing){WEIGHTS_HINT}",
+                    dir.display()
+                ),
+            });
+        }
+        let config = Config::from_json_file(&config_path)?;
+        let checkpoint = Checkpoint::open(MODEL, &dir.join(WEIGHTS_FILE), WEIGHTS_HINT)?;
+        let mut vs = nn::VarStore::new(device);
+        let model = SimSam::new(vs.root(), &config)?;
+        let unused = checkpoint.load_into(MODEL, &mut vs)?;
+        if !unused.is_empty() {
+            return Err(VisionError::WeightsMismatch {
+                model: MODEL,
+                path: checkpoint.path.clone(),
+                detail: format!("keys the config has no variable for: {unused:?}"),
+            });
+        }
+        vs.freeze();
+        Ok(model)
+    }
+
+    pub fn config(&self) -> &Config {
+        &self.config
+    }
+
+    /// `[B, 3, S, S]` (see [`preprocess`]) → `[B, C, S/8, S/8]`. Records gradients.
+    pub fn embed(&self, pixels: &Tensor) -> Result<Tensor> {
+        self.image_encoder.forward(pixels)
+    }
+
+    /// Masks for prompts on embedded images; prompt coordinates in the `S × S` input frame,
+    /// masks `[4·S/8]²` logits (stride 2). Records gradients.
+    pub fn decode(
+        &self,
+        embeddings: &Tensor,
+        prompts: &PromptTensors,
+        multimask_output: bool,
+    ) -> Result<MaskPrediction> {
+        let (_, _, h, w) = embeddings.size4().map_err(|_| {
+            VisionError::shape(MODEL, "image embeddings", "[B, C, h, w]", embeddings.size())
+        })?;
+        let prompt = self
+            .prompt_encoder
+            .forward(&self.shared_image_embedding, prompts, (h, w))?;
+        let pe = self.shared_image_embedding.image_wide(h, w);
+        self.mask_decoder.forward(
+            embeddings,
+            &pe,
+            prompt.sparse.as_ref(),
+            &prompt.dense,
+            multimask_output,
+        )
+    }
+}
+
+/// An image as the model takes it: longer side `image_size`, normalised, padded (SAM's
+/// preprocessing at this model's size).
+pub fn preprocess(image: &RgbImage, config: &Config, device: Device) -> Preprocessed {
+    sam::preprocess(image, config.image_size, device)
+}
+
+/// Saves `vs` and `config` as a model folder [`SimSam::load`] reads.
+pub fn save(dir: &Path, vs: &nn::VarStore, config: &Config) -> Result<()> {
+    std::fs::create_dir_all(dir).map_err(|source| VisionError::Io {
+        path: dir.to_path_buf(),
+        source,
+    })?;
+    let io = |path: &Path| {
+        let path = path.to_path_buf();
+        move |source| VisionError::Io { path, source }
+    };
+    let json = serde_json::to_string_pretty(config).map_err(|e| VisionError::Config {
+        model: MODEL,
+        detail: e.to_string(),
+    })?;
+    let config_path = dir.join(CONFIG_FILE);
+    std::fs::write(&config_path, json).map_err(io(&config_path))?;
+    let weights = dir.join(WEIGHTS_FILE);
+    let vars = vs.variables();
+    let mut named: Vec<(String, Tensor)> = vars
+        .into_iter()
+        .map(|(k, v)| (k, v.detach().to_kind(Kind::Float).to_device(Device::Cpu)))
+        .collect();
+    named.sort_by(|a, b| a.0.cmp(&b.0));
+    Tensor::write_safetensors(&named, &weights).map_err(|e| VisionError::Config {
+        model: MODEL,
+        detail: format!("writing {}: {e}", weights.display()),
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn tiny() -> Config {
+        Config {
+            image_size: 64,
+            encoder: EncoderConfig {
+                stem_channels: 8,
+                stage_channels: [8, 16, 16],
+                stage_depths: [0, 1, 1],
+                expansion: 2,
+                context_layers: 1,
+                context_heads: 2,
+                norm_groups: 4,
+            },
+            hidden_size: 16,
+            mask_input_channels: 8,
+            decoder_layers: 1,
+            decoder_heads: 2,
+            decoder_mlp_dim: 32,
+            num_multimask_outputs: 3,
+            iou_head_hidden_dim: 16,
+        }
+    }
+
+    #[test]
+    fn shapes_flow_and_a_saved_model_loads_back_identical() {
+        tch::manual_seed(0);
+        let config = tiny();
+        let vs = nn::VarStore::new(Device::Cpu);
+        let model = SimSam::new(vs.root(), &config).expect("builds");
+        let pixels = Tensor::randn([2, 3, 64, 64], (Kind::Float, Device::Cpu));
+        let emb = model.embed(&pixels).expect("embeds");
+        assert_eq!(emb.size(), [2, 16, 8, 8]);
+        let prompts = PromptTensors {
+            points: Some(
+                Tensor::from_slice(&[10f32, 20., 30., 40.])
+                    .view([1, 1, 2, 2])
+                    .repeat([2, 1, 1, 1]),
+            ),
+            labels: Some(
+                Tensor::from_slice(&[1i64, 0])
+                    .view([1, 1, 2])
+                    .repeat([2, 1, 1]),
+            ),
+            boxes: None,
+            masks: None,
+        };
+        let out = model.decode(&emb, &prompts, true).expect("decodes");
+        assert_eq!(out.masks.size(), [2, 1, 3, 32, 32]);
+        assert_eq!(out.iou_scores.size(), [2, 1, 3]);
+        let dir = tempfile::tempdir().expect("temp dir");
+        save(dir.path(), &vs, &config).expect("saves");
+        let loaded = SimSam::load(dir.path(), Device::Cpu).expect("loads");
+        let again = loaded
+            .decode(&loaded.embed(&pixels).expect("embeds"), &prompts, true)
+            .expect("decodes");
+        assert!(again.masks.allclose(&out.masks, 1e-5, 1e-5, false));
+        // A wrong input size is an error, not a panic.
+        let wrong = Tensor::zeros([1, 3, 48, 64], (Kind::Float, Device::Cpu));
+        assert!(model.embed(&wrong).is_err());
+    }
+
+    #[test]
+    fn a_missing_model_folder_says_how_to_get_one() {
+        let dir = tempfile::tempdir().expect("temp dir");
+        let err = SimSam::load(&dir.path().join("nowhere"), Device::Cpu)
+            .err()
+            .expect("fails");
+        assert!(err.to_string().contains("train segmenter"), "{err}");
+    }
+}
+
+#[cfg(test)]
+mod learning {
+    use super::*;
+    use tch::nn::OptimizerConfig;
+
+    /// The model can learn at all: one synthetic image (a square on a plain background), one
+    /// click inside it, a few steps of Adam on BCE + dice — the mask must come out.
+    #[test]
+    fn it_learns_a_square_from_a_click() {
+        tch::manual_seed(1);
+        let config = Config {
+            image_size: 64,
+            encoder: EncoderConfig {
+                stem_channels: 8,
+                stage_channels: [16, 16, 32],
+                stage_depths: [0, 1, 1],
+                expansion: 2,
+                context_layers: 1,
+                context_heads: 2,
+                norm_groups: 4,
+            },
+            hidden_size: 32,
+            mask_input_channels: 8,
+            decoder_layers: 1,
+            decoder_heads: 2,
+            decoder_mlp_dim: 64,
+            num_multimask_outputs: 3,
+            iou_head_hidden_dim: 32,
+        };
+        let vs = nn::VarStore::new(Device::Cpu);
+        let model = SimSam::new(vs.root(), &config).expect("builds");
+        let mut opt = nn::Adam::default().build(&vs, 1e-3).expect("optimiser");
+        let inside = |x: i64, y: i64| (20..44).contains(&x) && (12..40).contains(&y);
+        let mut px = vec![0f32; 3 * 64 * 64];
+        let mut target = vec![0f32; 32 * 32];
+        for y in 0..64 {
+            for x in 0..64 {
+                let v = if inside(x, y) {
+                    [0.9, 0.2, 0.1]
+                } else {
+                    [0.4, 0.4, 0.45]
+                };
+                for c in 0..3 {
+                    px[(c * 64 * 64 + y * 64 + x) as usize] = v[c as usize];
+                }
+            }
+        }
+        for y in 0..32 {
+            for x in 0..32 {
+                target[(y * 32 + x) as usize] = f32::from(u8::from(inside(2 * x, 2 * y)));
+            }
+        }
+        let pixels = Tensor::from_slice(&px).view([1, 3, 64, 64]);
+        let target = Tensor::from_slice(&target).view([1, 1, 32, 32]);
+        let prompts = PromptTensors {
+            points: Some(Tensor::from_slice(&[30f32, 25.]).view([1, 1, 1, 2])),
+            labels: Some(Tensor::from_slice(&[1i64]).view([1, 1, 1])),
+            boxes: None,
+            masks: None,
+        };
+        let mut iou = 0.0;
+        for step in 0..150 {
+            let out = model
+                .decode(&model.embed(&pixels).expect("embeds"), &prompts, false)
+                .expect("decodes");
+            let logits = out.masks.view([1, 1, 32, 32]);
+            let bce = logits.binary_cross_entropy_with_logits::<Tensor>(
+                &target,
+                None,
+                None,
+                tch::Reduction::Mean,
+            );
+            let p = logits.sigmoid();
+            let dice = ((&p * &target).sum(Kind::Float) * 2.0 + 1.0)
+                / (p.sum(Kind::Float) + target.sum(Kind::Float) + 1.0);
+            let loss = bce + (dice.neg() + 1.0);
+            opt.zero_grad();
+            loss.backward();
+            opt.step();
+            let hard = logits.gt(0.0).to_kind(Kind::Float);
+            let inter = (&hard * &target).sum(Kind::Float).double_value(&[]);
+            let union = (&hard + &target)
+                .clamp(0.0, 1.0)
+                .sum(Kind::Float)
+                .double_value(&[]);
+            iou = inter / union.max(1.0);
+            if step % 25 == 0 {
+                println!(
+                    "step {step}: loss {:.4} IoU {iou:.3}",
+                    loss.double_value(&[])
+                );
+            }
+        }
+        assert!(iou > 0.8, "IoU {iou} after 150 steps");
+    }
+}
+
+/// One prompt as SimSam's mask-prompt map sees it: clicks `(x, y, label)` (1 positive,
+/// 0 negative) and an optional box `(x0, y0, x1, y1)`, in input-frame pixels.
+#[derive(Debug, Clone, Copy)]
+pub struct ClickPrompt<'a> {
+    pub points: &'a [(f32, f32, i64)],
+    pub bbox: Option<[f32; 4]>,
+}
+
+/// Logit written into the map for a click's disk (positive +, negative −).
+pub const CLICK_LOGIT: f64 = 8.0;
+/// ± logit inside / outside a box prompt.
+pub const BOX_LOGIT: f64 = 2.0;
+/// Radius of a click's disk, mask-map pixels (stride 2: 6 input pixels).
+pub const CLICK_RADIUS: f64 = 3.0;
+
+/// SimSam's mask prompt `[N, 1, m, m]` (m = [`Config::mask_side`]): the clicks drawn as disks
+/// and the box as a weak rectangle over `prior` (a previous answer's logits, clamped) or a
+/// neutral 0 — the click maps of interactive segmentation, fed through SAM's mask-prompt path,
+/// so that where the user clicked is in every image token from the first layer on (a model
+/// trained from scratch otherwise spends thousands of steps finding the click by its position
+/// encoding).
+pub fn click_maps(
+    prompts: &[ClickPrompt],
+    config: &Config,
+    prior: Option<&Tensor>,
+    device: Device,
+) -> Tensor {
+    let m = config.mask_side();
+    let scale = config.image_size as f64 / m as f64;
+    let n = prompts.len();
+    let mut maps = vec![0f32; n * m * m];
+    let prior_values: Option<Vec<f32>> = prior.map(|p| {
+        Vec::<f32>::try_from(
+            p.clamp(-CLICK_LOGIT, CLICK_LOGIT)
+                .to_kind(Kind::Float)
+                .to_device(Device::Cpu)
+                .flatten(0, -1),
+        )
+        .unwrap_or_default()
+    });
+    for (r, prompt) in prompts.iter().enumerate() {
+        let map = &mut maps[r * m * m..(r + 1) * m * m];
+        if let Some(values) = &prior_values
+            && values.len() == n * m * m
+        {
+            map.copy_from_slice(&values[r * m * m..(r + 1) * m * m]);
+        }
+        if let Some([x0, y0, x1, y1]) = prompt.bbox {
+            let (x0, y0, x1, y1) = (
+                f64::from(x0) / scale,
+                f64::from(y0) / scale,
+                f64::from(x1) / scale,
+                f64::from(y1) / scale,
+            );
+            for (i, v) in map.iter_mut().enumerate() {
+                let (x, y) = ((i % m) as f64 + 0.5, (i / m) as f64 + 0.5);
+                let inside = x >= x0 && x <= x1 && y >= y0 && y <= y1;
+                *v += if inside { BOX_LOGIT } else { -BOX_LOGIT } as f32;
+            }
+        }
+        for &(px, py, label) in prompt.points {
+            if label != 0 && label != 1 {
+                continue;
+            }
+            let (cx, cy) = (f64::from(px) / scale, f64::from(py) / scale);
+            let value = if label == 1 {
+                CLICK_LOGIT
+            } else {
+                -CLICK_LOGIT
+            } as f32;
+            let r2 = CLICK_RADIUS * CLICK_RADIUS;
+            let lo_y = (cy - CLICK_RADIUS).floor().max(0.0) as usize;
+            let hi_y = ((cy + CLICK_RADIUS).ceil() as usize).min(m);
+            let lo_x = (cx - CLICK_RADIUS).floor().max(0.0) as usize;
+            let hi_x = ((cx + CLICK_RADIUS).ceil() as usize).min(m);
+            for y in lo_y..hi_y {
+                for x in lo_x..hi_x {
+                    let (dx, dy) = (x as f64 + 0.5 - cx, y as f64 + 0.5 - cy);
+                    if dx * dx + dy * dy <= r2 {
+                        map[y * m + x] = value;
+                    }
+                }
+            }
+        }
+    }
+    Tensor::from_slice(&maps)
+        .view([n as i64, 1, m as i64, m as i64])
+        .to_device(device)
+}
