@@ -473,28 +473,10 @@ impl SimSam {
     /// A trained model's folder (`config.json` + `model.safetensors`), strictly: every variable
     /// must be in the file with its shape, and the file must hold nothing else.
     pub fn load(dir: &Path, device: Device) -> Result<Self> {
-        let config_path = dir.join(CONFIG_FILE);
-        if !config_path.is_file() {
-            return Err(VisionError::Config {
-                model: MODEL,
-                detail: format!(
-                    "no trained model in {} ({CONFIG_FILE} is missing){WEIGHTS_HINT}",
-                    dir.display()
-                ),
-            });
-        }
-        let config = Config::from_json_file(&config_path)?;
-        let checkpoint = Checkpoint::open(MODEL, &dir.join(WEIGHTS_FILE), WEIGHTS_HINT)?;
+        let config = read_config(dir)?;
         let mut vs = nn::VarStore::new(device);
         let model = SimSam::new(vs.root(), &config)?;
-        let unused = checkpoint.load_into(MODEL, &mut vs)?;
-        if !unused.is_empty() {
-            return Err(VisionError::WeightsMismatch {
-                model: MODEL,
-                path: checkpoint.path.clone(),
-                detail: format!("keys the config has no variable for: {unused:?}"),
-            });
-        }
+        load_weights(dir, &mut vs)?;
         vs.freeze();
         Ok(model)
     }
@@ -531,6 +513,40 @@ impl SimSam {
             multimask_output,
         )
     }
+}
+
+/// The config of the trained model in `dir`.
+pub fn read_config(dir: &Path) -> Result<Config> {
+    let config_path = dir.join(CONFIG_FILE);
+    if !config_path.is_file() {
+        return Err(VisionError::Config {
+            model: MODEL,
+            detail: format!(
+                "no trained model in {} ({CONFIG_FILE} is missing){WEIGHTS_HINT}",
+                dir.display()
+            ),
+        });
+    }
+    Config::from_json_file(&config_path)
+}
+
+/// Copies the trained weights in `dir` into `vs`, which holds a [`SimSam`] built with the same
+/// config (to use it, or to train on from it): every variable must be in the file with its
+/// shape, and the file must hold nothing else.
+pub fn load_weights(dir: &Path, vs: &mut nn::VarStore) -> Result<()> {
+    // Relative to the working directory, not to the pretrained-weights folder that
+    // `Checkpoint::open` resolves bare names against.
+    let file = std::path::absolute(dir.join(WEIGHTS_FILE)).unwrap_or(dir.join(WEIGHTS_FILE));
+    let checkpoint = Checkpoint::open(MODEL, &file, WEIGHTS_HINT)?;
+    let unused = checkpoint.load_into(MODEL, vs)?;
+    if !unused.is_empty() {
+        return Err(VisionError::WeightsMismatch {
+            model: MODEL,
+            path: checkpoint.path.clone(),
+            detail: format!("keys the config has no variable for: {unused:?}"),
+        });
+    }
+    Ok(())
 }
 
 /// An image as the model takes it: longer side `image_size`, normalised, padded (SAM's

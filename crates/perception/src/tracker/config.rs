@@ -60,11 +60,15 @@ pub struct TrackerConfig {
     /// A promptable segmenter that re-segments the target each frame from its carried mask
     /// (SAM2-style, [`crate::segment::Segmenter::from_mask`]), e.g. `{backend: sim_sam}`. Its
     /// mask is taken when it overlaps the carried one by IoU ≥ `segmenter_min_iou` (a hand
-    /// touching the object stays out of it); otherwise the segment snapping above decides.
-    /// Default none: the snapping only.
+    /// touching the object stays out of it) and its area is within a factor
+    /// `1 + segmenter_max_area_change` of the grounding-time area times the tracked scale²
+    /// (so small errors cannot compound over frames); otherwise the segment snapping above
+    /// decides. Default none: the snapping only.
     pub segmenter: Option<crate::segment::SegmenterConfig>,
     /// Default 0.5.
     pub segmenter_min_iou: f32,
+    /// Default 0.35.
+    pub segmenter_max_area_change: f32,
     /// `p_t` is re-found within this many pixels of where the motion carries it, by matching the
     /// patch around it at grounding time. 0 only carries it. Default 2.
     pub point_search_px: u32,
@@ -93,6 +97,7 @@ impl Default for TrackerConfig {
             refine_max_area_change: 0.3,
             segmenter: None,
             segmenter_min_iou: 0.5,
+            segmenter_max_area_change: 0.35,
             point_search_px: 2,
             point_patch_px: 4,
         }
@@ -156,6 +161,13 @@ impl TrackerConfig {
         }
         if !(self.refine_threshold > 0.0 && self.refine_max_area_change >= 0.0) {
             return bad("refine_threshold must be > 0 and refine_max_area_change ≥ 0".into());
+        }
+        if !((0.0..=1.0).contains(&self.segmenter_min_iou) && self.segmenter_max_area_change >= 0.0)
+        {
+            return bad(format!(
+                "segmenter_min_iou = {} must be in [0, 1] and segmenter_max_area_change = {} ≥ 0",
+                self.segmenter_min_iou, self.segmenter_max_area_change
+            ));
         }
         if self.point_search_px > 16 || self.point_patch_px > 32 {
             return bad(format!(

@@ -88,6 +88,11 @@ struct Slot {
     /// Template-centre places of look-alikes near the target, found when it was grounded and
     /// when it was last covered: re-acquisition does not take them.
     lookalikes: Vec<(f32, f32)>,
+    /// The object's scale now relative to grounding time.
+    scale: f32,
+    /// The mask's area at grounding time, pixels: a prompted segmenter's answer must stay near
+    /// it (times `scale`²), so its errors cannot compound from frame to frame.
+    grounded_area: f32,
     seen: bool,
     score: f32,
     last_seen_ns: u64,
@@ -99,8 +104,6 @@ struct PointTrack {
     in_mask: bool,
     /// Object pixels within `ANCHOR_RADIUS` of the grounded point, relative to it.
     anchor: Vec<Sample>,
-    /// The object's scale now relative to grounding time.
-    scale: f32,
 }
 
 /// Radius of the patch `p_t` is re-found with, pixels at grounding scale.
@@ -178,11 +181,11 @@ impl MaskTracker {
         }
         let template = Template::cut(frame, &mask, bbox);
         let colour = ColourModel::measure(frame, &mask, ring(bbox, size));
+        let grounded_area = mask.area() as f32;
         let point = point.map(|at| PointTrack {
             at,
             in_mask: mask.contains_point(at),
             anchor: anchor_patch(frame, &mask, at),
-            scale: 1.0,
         });
         let pose = Pose::identity(template.centre);
         let lookalikes = scan_lookalikes(&self.config, &template, pose, frame);
@@ -198,6 +201,8 @@ impl MaskTracker {
                 velocity: (0.0, 0.0),
                 point,
                 lookalikes,
+                scale: 1.0,
+                grounded_area,
                 seen: true,
                 score: 1.0,
                 last_seen_ns: stamp_ns,
@@ -318,10 +323,13 @@ fn step(
         return Ok(report(id, status, slot));
     };
 
+    let scale = slot.scale * found.pose.s / slot.pose.s;
     let reshaped = match prompted {
-        Some(p) => p
-            .from_mask(frame, &moved)?
-            .filter(|m| m.iou(&moved) >= config.segmenter_min_iou),
+        Some(p) => p.from_mask(frame, &moved)?.filter(|m| {
+            let expected = slot.grounded_area * scale * scale;
+            m.iou(&moved) >= config.segmenter_min_iou
+                && within_ratio(m.area() as f32, expected, config.segmenter_max_area_change)
+        }),
         None => None,
     };
     let mask = if let Some(mask) = reshaped {
@@ -339,8 +347,9 @@ fn step(
         return Ok(report(id, TargetStatus::Tracked, slot));
     };
     if let Some(p) = &mut slot.point {
-        follow_point(config, p, slot.pose, &found, &levels[0], &mask);
+        follow_point(config, p, scale, slot.pose, &found, &levels[0], &mask);
     }
+    slot.scale = scale;
     if let Some(p) = &slot.point {
         let visible = point_visible(config, &slot.template, found.pose, fine, fine_samples, p.at);
         if let Some(p) = &mut slot.point {
@@ -369,6 +378,12 @@ fn step(
     slot.score = found.score;
     slot.last_seen_ns = stamp_ns;
     Ok(report(id, TargetStatus::Tracked, slot))
+}
+
+/// Whether `value` is within a factor `1 + change` of `expected`, either way.
+fn within_ratio(value: f32, expected: f32, change: f32) -> bool {
+    let limit = 1.0 + change;
+    expected > 0.0 && value <= expected * limit && value * limit >= expected
 }
 
 fn report(id: u8, status: TargetStatus, slot: &Slot) -> TrackedTarget {
@@ -518,13 +533,13 @@ fn anchor_patch(frame: &RgbImage, mask: &Mask, p: PixelPoint) -> Vec<Sample> {
 fn follow_point(
     config: &TrackerConfig,
     p: &mut PointTrack,
+    scale: f32,
     from: Pose,
     found: &Match,
     full: &pyramid::Level,
     mask: &Mask,
 ) {
     let (u, v) = found.pose.carry(from, p.at.u, p.at.v);
-    p.scale *= found.pose.s / from.s;
     let mut at = PixelPoint::new(u, v);
     let r = config.point_search_px as i32;
     if r > 0 && p.anchor.len() >= 8 {
@@ -533,7 +548,7 @@ fn follow_point(
             let pose = Pose {
                 cx: q.u,
                 cy: q.v,
-                s: p.scale,
+                s: scale,
             };
             matcher::evaluate(full, &p.anchor, pose, tol).0
         };

@@ -4,11 +4,12 @@
 //! answer plus that answer's logits as the mask prompt. The loss is SAM's form: a pixel loss +
 //! dice on the best of the multi-mask outputs, plus the squared error of the predicted IoU.
 
+use std::path::PathBuf;
 use std::time::Instant;
 
 use anyhow::{Context, Result};
 use gaze2act_vision_models::sam::PromptTensors;
-use gaze2act_vision_models::sim_sam::{ClickPrompt, Config as ModelConfig, SimSam, click_maps};
+use gaze2act_vision_models::sim_sam::{self, ClickPrompt, Config as ModelConfig, SimSam, click_maps};
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
@@ -57,6 +58,10 @@ pub struct FitConfig {
     /// Train on this many fixed batches, cycled (the check that the model can fit a few
     /// examples at all; a real run leaves it unset).
     pub fixed_batches: Option<usize>,
+    /// Start from a trained model's folder (e.g. `models/sim-sam`, relative to the working
+    /// directory) instead of fresh weights: fine-tuning, on more steps or on other scenes. Its
+    /// config.json must equal `model:`.
+    pub init: Option<PathBuf>,
     /// Held-out loss every this many steps (and at the end).
     pub eval_every: usize,
     pub seed: u64,
@@ -86,6 +91,7 @@ impl Default for FitConfig {
             bce_weight: 1.0,
             dice_weight: 1.0,
             fixed_batches: None,
+            init: None,
             eval_every: 250,
             seed: 0,
         }
@@ -460,8 +466,18 @@ pub struct Fitter {
 impl Fitter {
     pub fn new(model_config: &ModelConfig, config: &FitConfig, device: Device) -> Result<Self> {
         tch::manual_seed(config.seed as i64);
-        let vs = nn::VarStore::new(device);
+        let mut vs = nn::VarStore::new(device);
         let model = SimSam::new(vs.root(), model_config).context("building SimSam")?;
+        if let Some(dir) = &config.init {
+            let theirs = sim_sam::read_config(dir).context("train.init")?;
+            anyhow::ensure!(
+                &theirs == model_config,
+                "train.init: {} was trained with another model config ({theirs:?}); set `model:` to it",
+                dir.display()
+            );
+            sim_sam::load_weights(dir, &mut vs)
+                .with_context(|| format!("train.init: loading {}", dir.display()))?;
+        }
         let optimizer = nn::AdamW {
             wd: config.weight_decay,
             ..Default::default()

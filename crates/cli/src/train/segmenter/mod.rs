@@ -31,6 +31,7 @@ use fit::{Clock, FitConfig, Fitter, PromptKind, PromptSample, StepLoss, draw_kin
 #[command(after_help = "Examples:
   gaze2act train segmenter --config configs/train-segmenter.yml --out out/segmenter
   gaze2act train segmenter --config configs/train-segmenter.yml --out out/segmenter --data-only
+  gaze2act train segmenter --config configs/train-segmenter-finetune.yml --init out/segmenter/model --out out/segmenter-ft
 
 DIR/data/ holds the rendered scenes (reused by a later run with the same `data:` settings),
 DIR/model/ the trained SimSam (point `segmenter: {backend: sim_sam, model: DIR/model}` at it),
@@ -48,6 +49,9 @@ pub struct SegmenterTrainArgs {
     /// Override train.steps.
     #[arg(long)]
     steps: Option<usize>,
+    /// Override train.init: start from this trained model folder (fine-tuning).
+    #[arg(long, value_name = "MODEL_DIR")]
+    init: Option<PathBuf>,
     /// cpu, cuda or cuda:N.
     #[arg(long, default_value = "cpu")]
     device: String,
@@ -94,6 +98,9 @@ pub fn run(args: SegmenterTrainArgs) -> Result<()> {
     let mut config = SegmenterTrainConfig::from_file(&args.config)?;
     if let Some(steps) = args.steps {
         config.train.steps = steps;
+    }
+    if let Some(dir) = &args.init {
+        config.train.init = Some(dir.clone());
     }
     config.model.validate().context("model:")?;
     let config_dir = args.config.parent().unwrap_or(Path::new("."));
