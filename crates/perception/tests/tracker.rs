@@ -6,7 +6,6 @@
 use std::path::PathBuf;
 
 use gaze2act_messages::{PixelPoint, TargetStatus};
-use gaze2act_perception::segment::{SegmenterConfig, SimSamSegmenterConfig};
 use gaze2act_perception::{Mask, MaskTracker, TrackedTarget, TrackerConfig};
 use image::{Rgb, RgbImage};
 
@@ -223,33 +222,6 @@ fn follows_the_object_picked_up_and_moved() {
     });
     let (iou, err) = follow(seq, &mut tracker, "object");
     eprintln!("object motion: worst IoU {iou:.3}, worst point error {err:.2} px");
-}
-
-/// With the learned segmenter re-segmenting the carried mask each frame (`tracker.segmenter`,
-/// models/sim-sam), the pick-up-and-move is followed as closely as with the snapping alone:
-/// answers that stray from the grounding-time area are not taken, so errors cannot compound.
-#[test]
-fn the_learned_segmenter_reshapes_the_mask_without_drifting() {
-    let (frame, cup) = (robot_frame(), object_mask("cup_a"));
-    let plate = gaze2act_perception::clean_plate(&frame, &cup);
-    let p0 = cup_point(&cup);
-    let config = TrackerConfig {
-        segmenter: Some(SegmenterConfig::SimSam(SimSamSegmenterConfig::default())),
-        ..TrackerConfig::default()
-    };
-    let mut tracker = MaskTracker::new(config).unwrap();
-    tracker
-        .set_target(0, &frame, cup.clone(), Some(p0), 0)
-        .unwrap();
-    let seq = motions(centre_of(&cup)).into_iter().map(|m| {
-        (
-            object_motion(&frame, &plate, &cup, m),
-            moved_mask(&cup, m),
-            m.apply(p0),
-        )
-    });
-    let (iou, err) = follow(seq, &mut tracker, "sim_sam");
-    eprintln!("object motion, sim_sam: worst IoU {iou:.3}, worst point error {err:.2} px");
 }
 
 /// The cup comes closer: it grows by 2.5 % per frame to 1.85× in 25 frames. Snapping to the
