@@ -357,7 +357,7 @@ fn labelled_real_photos_make_cases_the_learned_segmenter_scores() -> Result<()> 
     let report: Value = serde_json::from_slice(&report.stdout)?;
     assert_eq!(report["segmenter"], "sim_sam");
     assert_eq!(report["overall"]["errors"], 0);
-    // The shipped model measured a median click IoU of 0.09 on these photos (README,
+    // The shipped model measured a median click IoU of 0.37 on these photos (README,
     // "Learned segmentation"): this floor catches a model that does not load or answers nothing.
     let ego = report["overall"]["ego_best_iou_median"]
         .as_f64()

@@ -62,8 +62,8 @@ pub struct TrackerConfig {
     /// mask is taken when it overlaps the carried one by IoU ≥ `segmenter_min_iou` (a hand
     /// touching the object stays out of it) and its area is within a factor
     /// `1 + segmenter_max_area_change` of the grounding-time area times the tracked scale²
-    /// (so small errors cannot compound over frames); otherwise the segment snapping above
-    /// decides. Default none: the snapping only.
+    /// (which bounds how far its errors compound over frames); otherwise the segment snapping
+    /// above decides. Default none: the snapping only.
     pub segmenter: Option<crate::segment::SegmenterConfig>,
     /// Default 0.5.
     pub segmenter_min_iou: f32,

@@ -91,7 +91,7 @@ struct Slot {
     /// The object's scale now relative to grounding time.
     scale: f32,
     /// The mask's area at grounding time, pixels: a prompted segmenter's answer must stay near
-    /// it (times `scale`²), so its errors cannot compound from frame to frame.
+    /// it (times `scale`²), which bounds how far its errors compound from frame to frame.
     grounded_area: f32,
     seen: bool,
     score: f32,
