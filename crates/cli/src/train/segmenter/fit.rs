@@ -9,7 +9,9 @@ use std::time::Instant;
 
 use anyhow::{Context, Result};
 use gaze2act_vision_models::sam::PromptTensors;
-use gaze2act_vision_models::sim_sam::{self, ClickPrompt, Config as ModelConfig, SimSam, click_maps};
+use gaze2act_vision_models::sim_sam::{
+    self, ClickPrompt, Config as ModelConfig, SimSam, click_maps,
+};
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
