@@ -38,12 +38,12 @@ fn segmenter() -> SimSamSegmenter {
 }
 
 // Floors under what the committed model measured on this frame (the test prints it; worst
-// object: click 0.016, unfiltered candidate 0.23, mask prompt 0.77): a retrained model below
-// them is worse than the one shipped. Its clicks are poor at this frame's scale (320×240, so
-// the click window is upsampled 3.5×); its mask prompt, what the tracker uses, is good.
-const CLICK_FLOOR: f32 = 0.01;
-const CANDIDATE_FLOOR: f32 = 0.15;
-const TRACK_FLOOR: f32 = 0.7;
+// object: click 0.45, candidate at the default floors 0.74, mask prompt 0.97): a retrained
+// model or a changed automatic mode below them is worse than the one shipped. The frame is
+// 320×240, so the click window is upsampled 3.5× and the automatic mode's zoom is 1.8×.
+const CLICK_FLOOR: f32 = 0.35;
+const CANDIDATE_FLOOR: f32 = 0.6;
+const TRACK_FLOOR: f32 = 0.9;
 
 fn best_iou(masks: &[Mask], truth: &Mask) -> f32 {
     masks.iter().map(|m| m.iou(truth)).fold(0.0, f32::max)
@@ -93,36 +93,38 @@ fn automatic_masks_are_well_formed_and_the_tracker_prompt_stays_on_the_object() 
     for o in &found.objects {
         assert!(found.candidates.contains(o), "whole objects are candidates");
     }
-    // With every mask kept (no predicted-IoU or stability filter), the grid's clicks cover
-    // each object.
+    // The same without the stability filter, printed to show what the filter drops.
     let all = SimSamSegmenter::new(&SimSamSegmenterConfig {
         pred_iou_threshold: 0.0,
         stability_threshold: 0.0,
         ..SimSamSegmenterConfig::default()
     })
     .expect("model");
-    let candidates = all.candidates(&image).expect("candidates");
+    let unfiltered = all.candidates(&image).expect("candidates");
     eprintln!(
         "{} candidates with the defaults, {} unfiltered",
         found.candidates.len(),
-        candidates.len()
+        unfiltered.len()
     );
     let s = segmenter();
     for name in OBJECTS {
         let gt = truth(name);
-        let iou = best_iou(&candidates, &gt);
+        let iou = best_iou(&found.candidates, &gt);
+        let object = best_iou(&found.objects, &gt);
         // The mask prompt: given the true mask, the answer stays on the object.
         let again = s
             .from_mask(&image, &gt)
             .expect("mask prompt")
             .expect("a mask");
         eprintln!(
-            "{name}: best unfiltered candidate IoU {iou:.3}, from_mask IoU {:.3}",
+            "{name}: best candidate IoU {iou:.3} (whole object {object:.3}, unfiltered {:.3}), \
+             from_mask IoU {:.3}",
+            best_iou(&unfiltered, &gt),
             again.iou(&gt)
         );
         assert!(
-            iou >= CANDIDATE_FLOOR,
-            "{name}: best candidate IoU {iou:.3}"
+            iou >= CANDIDATE_FLOOR && object >= CANDIDATE_FLOOR,
+            "{name}: best candidate IoU {iou:.3}, whole object {object:.3}"
         );
         assert!(
             again.iou(&gt) >= TRACK_FLOOR,

@@ -10,9 +10,10 @@
 //! - `shared_image_embedding`, `prompt_encoder`, `mask_decoder`: SAM's modules and key names;
 //!   the masks come out at stride 2.
 //!
-//! The input is always `image_size`² (the image resized so its longer side fits, padded
-//! bottom-right, as SAM does), so the positional embedding's grid never changes between training
-//! and use.
+//! The input is `image_size`² (the image resized so its longer side fits, padded bottom-right,
+//! as SAM does), so the positional embedding's grid never changes between training and use.
+//! The one exception is [`SimSam::decode_windows`] (the automatic mode): a larger input, each
+//! prompt decoded in a window of it placed in the trained frame.
 
 use std::path::Path;
 
@@ -401,12 +402,16 @@ impl ImageEncoder {
     /// `[B, 3, S, S]` normalised pixels → `[B, hidden_size, S/8, S/8]`. Records gradients.
     pub fn forward(&self, pixels: &Tensor) -> Result<Tensor> {
         let s = pixels.size();
-        let size = self.image_size;
-        if s.len() != 4 || s[0] == 0 || s[1] != 3 || s[2] != size || s[3] != size {
+        // Trained at `image_size`; fully convolutional but for the context blocks' attention,
+        // so a larger square input works for windowed decoding (a zoom).
+        if s.len() != 4 || s[0] == 0 || s[1] != 3 || s[2] != s[3] || s[2] == 0 || s[2] % 16 != 0 {
             return Err(VisionError::shape(
                 MODEL,
                 "pixels",
-                format!("[B, 3, {size}, {size}]"),
+                format!(
+                    "[B, 3, S, S], S a multiple of 16 (trained at {})",
+                    self.image_size
+                ),
                 s,
             ));
         }
@@ -485,7 +490,8 @@ impl SimSam {
         &self.config
     }
 
-    /// `[B, 3, S, S]` (see [`preprocess`]) → `[B, C, S/8, S/8]`. Records gradients.
+    /// `[B, 3, S, S]` (see [`preprocess`]; S = `image_size`, or any multiple of 16 for
+    /// [`SimSam::decode_windows`]) → `[B, C, S/8, S/8]`. Records gradients.
     pub fn embed(&self, pixels: &Tensor) -> Result<Tensor> {
         self.image_encoder.forward(pixels)
     }
@@ -501,17 +507,131 @@ impl SimSam {
         let (_, _, h, w) = embeddings.size4().map_err(|_| {
             VisionError::shape(MODEL, "image embeddings", "[B, C, h, w]", embeddings.size())
         })?;
+        let pe = self.shared_image_embedding.image_wide(h, w);
+        self.decode_with(embeddings, &pe, prompts, multimask_output)
+    }
+
+    /// [`SimSam::decode`] with each prompt row attending only to its own window of one image's
+    /// embedding `[1, C, H, W]` ([`SimSam::embed`] at any input size): the decoder's cost falls
+    /// with the window's area, and a small object is answered from the tokens around it.
+    ///
+    /// The decoder sees each window as a crop centred in the `image_size` frame it was trained
+    /// on (positions are translated, never rescaled), so a larger input is a zoom: objects
+    /// cover more tokens. Prompt points and boxes are in the whole input frame; mask prompts
+    /// (`prompts.masks`, e.g. [`click_maps_in`]) cover the window, `[N, 1, 4h, 4w]`. Masks come
+    /// back `[N, 1, k, 4h, 4w]`, covering the window. All windows have one size, at most the
+    /// trained grid ([`Config::grid`]).
+    pub fn decode_windows(
+        &self,
+        embedding: &Tensor,
+        windows: &[TokenWindow],
+        prompts: &PromptTensors,
+        multimask_output: bool,
+    ) -> Result<MaskPrediction> {
+        let (b, _, h, w) = embedding.size4().map_err(|_| {
+            VisionError::shape(MODEL, "image embedding", "[1, C, H, W]", embedding.size())
+        })?;
+        let Some(first) = windows.first() else {
+            return Err(VisionError::shape(MODEL, "windows", "at least one", 0));
+        };
+        let grid = self.config.grid() as i64;
+        let fits = |t: &TokenWindow| {
+            t.h == first.h
+                && t.w == first.w
+                && t.h > 0
+                && t.w > 0
+                && t.h <= grid
+                && t.w <= grid
+                && t.y0 >= 0
+                && t.x0 >= 0
+                && t.y0 + t.h <= h
+                && t.x0 + t.w <= w
+        };
+        if b != 1 || !windows.iter().all(fits) {
+            return Err(VisionError::shape(
+                MODEL,
+                "token windows",
+                format!("windows of one size, at most {grid}², inside one {h}×{w} embedding"),
+                format!("{b} embeddings, windows {windows:?}"),
+            ));
+        }
+        let cut = |t: &Tensor, y0: i64, x0: i64| t.narrow(2, y0, first.h).narrow(3, x0, first.w);
+        // Where each window sits in the trained frame: centred.
+        let (vy0, vx0) = ((grid - first.h) / 2, (grid - first.w) / 2);
+        let pe = cut(
+            &self.shared_image_embedding.image_wide(grid, grid),
+            vy0,
+            vx0,
+        );
+        let rows: Vec<Tensor> = windows.iter().map(|t| cut(embedding, t.y0, t.x0)).collect();
+        // Prompt coordinates move with their window, input pixels.
+        let stride = Config::EMBEDDING_STRIDE as f32;
+        let shifts: Vec<[f32; 2]> = windows
+            .iter()
+            .map(|t| [(t.x0 - vx0) as f32 * stride, (t.y0 - vy0) as f32 * stride])
+            .collect();
+        let device = embedding.device();
+        let n = windows.len() as i64;
+        let shift_xy = Tensor::from_slice(&shifts.concat())
+            .view([n, 1, 1, 2])
+            .to_device(device);
+        let moved = PromptTensors {
+            points: prompts.points.as_ref().map(|p| p - &shift_xy),
+            labels: prompts.labels.as_ref().map(Tensor::shallow_clone),
+            boxes: prompts
+                .boxes
+                .as_ref()
+                .map(|bx| bx - shift_xy.view([n, 1, 2]).repeat([1, 1, 2])),
+            masks: prompts.masks.as_ref().map(Tensor::shallow_clone),
+        };
+        self.decode_with(&Tensor::cat(&rows, 0), &pe, &moved, multimask_output)
+    }
+
+    fn decode_with(
+        &self,
+        embeddings: &Tensor,
+        pe: &Tensor,
+        prompts: &PromptTensors,
+        multimask_output: bool,
+    ) -> Result<MaskPrediction> {
+        let (_, _, h, w) = embeddings.size4().map_err(|_| {
+            VisionError::shape(MODEL, "image embeddings", "[B, C, h, w]", embeddings.size())
+        })?;
         let prompt = self
             .prompt_encoder
             .forward(&self.shared_image_embedding, prompts, (h, w))?;
-        let pe = self.shared_image_embedding.image_wide(h, w);
         self.mask_decoder.forward(
             embeddings,
-            &pe,
+            pe,
             prompt.sparse.as_ref(),
             &prompt.dense,
             multimask_output,
         )
+    }
+}
+
+/// A rectangle of the image-embedding grid, in tokens ([`SimSam::decode_windows`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct TokenWindow {
+    pub y0: i64,
+    pub x0: i64,
+    pub h: i64,
+    pub w: i64,
+}
+
+impl TokenWindow {
+    /// The window of `side × side` tokens (at most the grid) centred on the input-frame point
+    /// `(x, y)`, moved inside the first `valid` `(rows, cols)` of the grid (the unpadded image).
+    pub fn around(x: f32, y: f32, side: i64, valid: (i64, i64)) -> Self {
+        let stride = Config::EMBEDDING_STRIDE as f32;
+        let place = |c: f32, len: i64| {
+            let side = side.min(len).max(1);
+            let start = (c / stride - side as f32 / 2.0).round() as i64;
+            (start.clamp(0, len - side), side)
+        };
+        let (y0, h) = place(y, valid.0.max(1));
+        let (x0, w) = place(x, valid.1.max(1));
+        Self { y0, x0, h, w }
     }
 }
 
@@ -643,9 +763,131 @@ mod tests {
             .decode(&loaded.embed(&pixels).expect("embeds"), &prompts, true)
             .expect("decodes");
         assert!(again.masks.allclose(&out.masks, 1e-5, 1e-5, false));
-        // A wrong input size is an error, not a panic.
+        // A wrong input shape is an error, not a panic; a larger square one is a zoom.
         let wrong = Tensor::zeros([1, 3, 48, 64], (Kind::Float, Device::Cpu));
         assert!(model.embed(&wrong).is_err());
+        let zoomed = Tensor::zeros([1, 3, 96, 96], (Kind::Float, Device::Cpu));
+        assert_eq!(
+            model.embed(&zoomed).expect("embeds").size(),
+            [1, 16, 12, 12]
+        );
+    }
+
+    /// One positive click at `(x, y)` (input pixels) for `decode`/`decode_windows`.
+    fn click(x: f32, y: f32) -> PromptTensors {
+        PromptTensors {
+            points: Some(Tensor::from_slice(&[x, y]).view([1, 1, 1, 2])),
+            labels: Some(Tensor::from_slice(&[1i64]).view([1, 1, 1])),
+            boxes: None,
+            masks: None,
+        }
+    }
+
+    #[test]
+    fn a_window_of_the_whole_trained_grid_decodes_as_the_whole_image() {
+        tch::manual_seed(1);
+        let config = tiny();
+        let vs = nn::VarStore::new(Device::Cpu);
+        let model = SimSam::new(vs.root(), &config).expect("builds");
+        let emb = model
+            .embed(&Tensor::randn([1, 3, 64, 64], (Kind::Float, Device::Cpu)))
+            .expect("embeds");
+        let prompt = [ClickPrompt {
+            points: &[(21.0, 37.0, 1)],
+            bbox: Some([10.0, 20.0, 40.0, 50.0]),
+        }];
+        let whole = TokenWindow::around(32.0, 32.0, 8, (8, 8));
+        assert_eq!(
+            whole,
+            TokenWindow {
+                y0: 0,
+                x0: 0,
+                h: 8,
+                w: 8
+            }
+        );
+        let mut prompts = click(21.0, 37.0);
+        prompts.masks = Some(click_maps(&prompt, &config, None, Device::Cpu));
+        let a = model.decode(&emb, &prompts, true).expect("decodes");
+        let b = model
+            .decode_windows(&emb, &[whole], &prompts, true)
+            .expect("decodes");
+        assert!(a.masks.allclose(&b.masks, 1e-5, 1e-5, false));
+        assert!(a.iou_scores.allclose(&b.iou_scores, 1e-5, 1e-5, false));
+    }
+
+    #[test]
+    fn windowed_prompts_and_masks_are_the_whole_frame_s_cut_to_the_window() {
+        let config = tiny();
+        let prompt = [ClickPrompt {
+            points: &[(21.0, 37.0, 1), (50.0, 10.0, 0)],
+            bbox: Some([10.0, 20.0, 40.0, 50.0]),
+        }];
+        let whole = click_maps(&prompt, &config, None, Device::Cpu);
+        let window = TokenWindow {
+            y0: 2,
+            x0: 3,
+            h: 4,
+            w: 5,
+        };
+        let cut = click_maps_in(&prompt, &config, None, &window, Device::Cpu);
+        assert_eq!(cut.size(), [1, 1, 16, 20]);
+        assert!(cut.equal(&whole.narrow(2, 8, 16).narrow(3, 12, 20)));
+
+        // A window in a larger (zoomed) embedding decodes as a crop of the trained frame: a
+        // click on the same features at the same place in the window gives the same masks.
+        tch::manual_seed(2);
+        let vs = nn::VarStore::new(Device::Cpu);
+        let model = SimSam::new(vs.root(), &config).expect("builds");
+        let big = Tensor::randn([1, 16, 12, 12], (Kind::Float, Device::Cpu));
+        let win = TokenWindow {
+            y0: 0,
+            x0: 0,
+            h: 4,
+            w: 4,
+        };
+        let moved = TokenWindow {
+            y0: 5,
+            x0: 7,
+            h: 4,
+            w: 4,
+        };
+        let shifted = big.roll([5, 7], [2, 3]);
+        let at = |t: &Tensor, w: TokenWindow, x: f32, y: f32| {
+            let mut p = click(x, y);
+            let c = [ClickPrompt {
+                points: &[(x, y, 1)],
+                bbox: None,
+            }];
+            p.masks = Some(click_maps_in(&c, &config, None, &w, Device::Cpu));
+            model.decode_windows(t, &[w], &p, true).expect("decodes")
+        };
+        let a = at(&big, win, 12.0, 20.0);
+        let b = at(&shifted, moved, 12.0 + 56.0, 20.0 + 40.0);
+        assert!(a.masks.allclose(&b.masks, 1e-4, 1e-4, false));
+        // Windows that leave the embedding or exceed the trained grid are errors.
+        let out = TokenWindow {
+            y0: 10,
+            x0: 0,
+            h: 4,
+            w: 4,
+        };
+        assert!(
+            model
+                .decode_windows(&big, &[out], &click(1.0, 1.0), true)
+                .is_err()
+        );
+        let huge = TokenWindow {
+            y0: 0,
+            x0: 0,
+            h: 9,
+            w: 9,
+        };
+        assert!(
+            model
+                .decode_windows(&big, &[huge], &click(1.0, 1.0), true)
+                .is_err()
+        );
     }
 
     #[test]
@@ -782,10 +1024,32 @@ pub fn click_maps(
     prior: Option<&Tensor>,
     device: Device,
 ) -> Tensor {
-    let m = config.mask_side();
-    let scale = config.image_size as f64 / m as f64;
+    let m = config.mask_side() as i64;
+    let whole = TokenWindow {
+        y0: 0,
+        x0: 0,
+        h: m / 4,
+        w: m / 4,
+    };
+    click_maps_in(prompts, config, prior, &whole, device)
+}
+
+/// [`click_maps`] covering `window` of the embedding grid (`[N, 1, 4h, 4w]`, for
+/// [`SimSam::decode_windows`]); the prompts stay in the whole input frame, `prior` covers the
+/// window.
+pub fn click_maps_in(
+    prompts: &[ClickPrompt],
+    config: &Config,
+    prior: Option<&Tensor>,
+    window: &TokenWindow,
+    device: Device,
+) -> Tensor {
+    let (mh, mw) = (4 * window.h as usize, 4 * window.w as usize);
+    let scale = config.image_size as f64 / config.mask_side() as f64;
+    // The window's top-left corner, mask-map pixels of the whole frame.
+    let (oy, ox) = (4.0 * window.y0 as f64, 4.0 * window.x0 as f64);
     let n = prompts.len();
-    let mut maps = vec![0f32; n * m * m];
+    let mut maps = vec![0f32; n * mh * mw];
     let prior_values: Option<Vec<f32>> = prior.map(|p| {
         Vec::<f32>::try_from(
             p.clamp(-CLICK_LOGIT, CLICK_LOGIT)
@@ -795,22 +1059,20 @@ pub fn click_maps(
         )
         .unwrap_or_default()
     });
+    let area = mh * mw;
     for (r, prompt) in prompts.iter().enumerate() {
-        let map = &mut maps[r * m * m..(r + 1) * m * m];
+        let map = &mut maps[r * area..(r + 1) * area];
         if let Some(values) = &prior_values
-            && values.len() == n * m * m
+            && values.len() == n * area
         {
-            map.copy_from_slice(&values[r * m * m..(r + 1) * m * m]);
+            map.copy_from_slice(&values[r * area..(r + 1) * area]);
         }
+        // Prompt coordinates → this map's pixels.
+        let to_map = |x: f32, y: f32| (f64::from(x) / scale - ox, f64::from(y) / scale - oy);
         if let Some([x0, y0, x1, y1]) = prompt.bbox {
-            let (x0, y0, x1, y1) = (
-                f64::from(x0) / scale,
-                f64::from(y0) / scale,
-                f64::from(x1) / scale,
-                f64::from(y1) / scale,
-            );
+            let ((x0, y0), (x1, y1)) = (to_map(x0, y0), to_map(x1, y1));
             for (i, v) in map.iter_mut().enumerate() {
-                let (x, y) = ((i % m) as f64 + 0.5, (i / m) as f64 + 0.5);
+                let (x, y) = ((i % mw) as f64 + 0.5, (i / mw) as f64 + 0.5);
                 let inside = x >= x0 && x <= x1 && y >= y0 && y <= y1;
                 *v += if inside { BOX_LOGIT } else { -BOX_LOGIT } as f32;
             }
@@ -819,28 +1081,29 @@ pub fn click_maps(
             if label != 0 && label != 1 {
                 continue;
             }
-            let (cx, cy) = (f64::from(px) / scale, f64::from(py) / scale);
+            let (cx, cy) = to_map(px, py);
             let value = if label == 1 {
                 CLICK_LOGIT
             } else {
                 -CLICK_LOGIT
             } as f32;
             let r2 = CLICK_RADIUS * CLICK_RADIUS;
-            let lo_y = (cy - CLICK_RADIUS).floor().max(0.0) as usize;
-            let hi_y = ((cy + CLICK_RADIUS).ceil() as usize).min(m);
-            let lo_x = (cx - CLICK_RADIUS).floor().max(0.0) as usize;
-            let hi_x = ((cx + CLICK_RADIUS).ceil() as usize).min(m);
-            for y in lo_y..hi_y {
-                for x in lo_x..hi_x {
+            let span = |c: f64, len: usize| {
+                let lo = (c - CLICK_RADIUS).floor().clamp(0.0, len as f64) as usize;
+                let hi = (c + CLICK_RADIUS).ceil().clamp(0.0, len as f64) as usize;
+                lo..hi
+            };
+            for y in span(cy, mh) {
+                for x in span(cx, mw) {
                     let (dx, dy) = (x as f64 + 0.5 - cx, y as f64 + 0.5 - cy);
                     if dx * dx + dy * dy <= r2 {
-                        map[y * m + x] = value;
+                        map[y * mw + x] = value;
                     }
                 }
             }
         }
     }
     Tensor::from_slice(&maps)
-        .view([n as i64, 1, m as i64, m as i64])
+        .view([n as i64, 1, mh as i64, mw as i64])
         .to_device(device)
 }

@@ -6,7 +6,12 @@
 //!   whose predicted IoU passes come back, finest first.
 //! - Automatic mode ([`Segmenter::candidates`]): SAM's automatic mask generator — a grid of
 //!   clicks over the image embedded once, each answered with every granularity, kept by
-//!   predicted IoU and stability, deduplicated by non-maximum suppression.
+//!   predicted IoU and stability, deduplicated by non-maximum suppression. Two changes make
+//!   it fit a CPU and the robot view's small objects: the image is embedded zoomed
+//!   (`automatic_input_size`), and each click's decoder sees only a window of tokens around
+//!   it (`decoder_window`, [`SimSam::decode_windows`]); answers that the window's edge cuts
+//!   are surfaces and are dropped. NMS runs on the low-resolution masks, and only the
+//!   survivors' windows are brought to full size.
 //! - Whole objects ([`Segmenter::objects`]): candidates that no larger candidate contains and
 //!   that are not the size of a table or a wall.
 //! - Mask prompt ([`Segmenter::from_mask`], the tracker): a window around the carried mask,
@@ -18,7 +23,9 @@ use std::sync::Mutex;
 use gaze2act_messages::PixelPoint;
 use gaze2act_vision_models::DeviceChoice;
 use gaze2act_vision_models::sam::{self, PromptTensors};
-use gaze2act_vision_models::sim_sam::{self, ClickPrompt, SimSam, click_maps};
+use gaze2act_vision_models::sim_sam::{
+    self, ClickPrompt, SimSam, TokenWindow, click_maps, click_maps_in,
+};
 use image::RgbImage;
 use serde::{Deserialize, Serialize};
 use tch::{Device, Kind, Tensor};
@@ -43,10 +50,22 @@ pub struct SimSamSegmenterConfig {
     pub min_predicted_iou: f32,
     /// Automatic mode: clicks per image side (a `n × n` grid). Default 16.
     pub points_per_side: usize,
-    /// Automatic mode: clicks decoded together. Default 64.
+    /// Automatic mode: clicks decoded together. Default 16 (larger batches are slower on a
+    /// CPU: their activations leave the cache).
     pub points_per_batch: usize,
+    /// Automatic mode: each click's decoder attends to this many image-embedding tokens around
+    /// it per side (stride 8 at the model's input; 0: the model's trained grid, 48). A small
+    /// window is several times faster, and the answers its edge cuts (surfaces, not objects)
+    /// are dropped. Default 16.
+    pub decoder_window: usize,
+    /// Automatic mode: the image's longer side at the model's input, pixels (a multiple of
+    /// 16). Above the model's trained size (384) it is a zoom: small objects cover more
+    /// tokens, at the image encoder's cost growing with the area. Default 576.
+    pub automatic_input_size: usize,
     /// Automatic mode: fewest predicted IoU, stability score (IoU of the mask thresholded at
-    /// ±`stability_offset` logits) and pixels of a kept mask. Defaults 0.7, 0.85, 1.0, 60.
+    /// ±`stability_offset` logits) and pixels of a kept mask. Defaults 0.0, 0.6, 1.0, 60:
+    /// fitted to the committed model, whose predicted IoU is low on transparent objects even
+    /// when its mask is right (SAM's own 0.88/0.95 suit SAM's calibration).
     pub pred_iou_threshold: f32,
     pub stability_threshold: f32,
     pub stability_offset: f32,
@@ -72,9 +91,11 @@ impl Default for SimSamSegmenterConfig {
             point_window: 0.45,
             min_predicted_iou: 0.5,
             points_per_side: 16,
-            points_per_batch: 64,
-            pred_iou_threshold: 0.7,
-            stability_threshold: 0.85,
+            points_per_batch: 16,
+            decoder_window: 16,
+            automatic_input_size: 576,
+            pred_iou_threshold: 0.0,
+            stability_threshold: 0.6,
             stability_offset: 1.0,
             min_area_px: 60,
             nms_iou: 0.7,
@@ -127,6 +148,73 @@ struct Answers {
     iou: Tensor,
 }
 
+/// An automatic-mode answer that passed the filters: its low-resolution mask where its window
+/// lies in the whole frame's low-resolution map (mask pixels, stride 2 at the model's input).
+struct Patch {
+    score: f32,
+    /// The window: top-left corner in the frame's map, and size.
+    y0: usize,
+    x0: usize,
+    h: usize,
+    w: usize,
+    /// `h × w` logits.
+    logits: Tensor,
+    /// `logits > 0`, row-major.
+    bits: Vec<bool>,
+    area: usize,
+    /// The mask's bounding box in the frame's map, `[y0, y1) × [x0, x1)`.
+    rows: (usize, usize),
+    cols: (usize, usize),
+}
+
+impl Patch {
+    /// `None` when the mask is empty.
+    fn new(
+        score: f32,
+        window: (usize, usize, usize, usize),
+        logits: Tensor,
+        bits: Vec<bool>,
+    ) -> Option<Self> {
+        let (y0, x0, h, w) = window;
+        let (mut rows, mut cols, mut area) = ((usize::MAX, 0), (usize::MAX, 0), 0);
+        for (i, _) in bits.iter().enumerate().filter(|(_, b)| **b) {
+            let (y, x) = (y0 + i / w, x0 + i % w);
+            rows = (rows.0.min(y), rows.1.max(y + 1));
+            cols = (cols.0.min(x), cols.1.max(x + 1));
+            area += 1;
+        }
+        (area > 0).then_some(Patch {
+            score,
+            y0,
+            x0,
+            h,
+            w,
+            logits,
+            bits,
+            area,
+            rows,
+            cols,
+        })
+    }
+
+    fn get(&self, y: usize, x: usize) -> bool {
+        self.bits[(y - self.y0) * self.w + x - self.x0]
+    }
+
+    /// IoU of the two low-resolution masks (only their boxes' overlap can intersect).
+    fn iou(&self, other: &Patch) -> f32 {
+        let (y0, y1) = (self.rows.0.max(other.rows.0), self.rows.1.min(other.rows.1));
+        let (x0, x1) = (self.cols.0.max(other.cols.0), self.cols.1.min(other.cols.1));
+        let mut inter = 0usize;
+        for y in y0..y1 {
+            for x in x0..x1 {
+                inter += usize::from(self.get(y, x) && other.get(y, x));
+            }
+        }
+        inter as f32 / (self.area + other.area - inter) as f32
+    }
+}
+
 impl SimSamSegmenter {
     pub fn new(config: &SimSamSegmenterConfig) -> Result<Self, PerceptionError> {
         let bad = |reason: String| PerceptionError::Backend {
@@ -137,6 +225,12 @@ impl SimSamSegmenter {
             return Err(bad(format!(
                 "point_window {} must be in (0, 1]",
                 config.point_window
+            )));
+        }
+        if config.automatic_input_size == 0 || !config.automatic_input_size.is_multiple_of(16) {
+            return Err(bad(format!(
+                "automatic_input_size {} must be a positive multiple of 16",
+                config.automatic_input_size
             )));
         }
         if config.points_per_side == 0 || config.points_per_batch == 0 {
@@ -220,6 +314,116 @@ impl SimSamSegmenter {
         })
     }
 
+    /// SAM's automatic mask generator up to NMS: a grid of clicks over the embedded image,
+    /// each answered with every granularity inside its decoder window; the answers that pass
+    /// the predicted-IoU and stability floors and that the window's edge does not cut.
+    fn automatic_patches(
+        &self,
+        model: &SimSam,
+        pre: &sam::Preprocessed,
+    ) -> Result<Vec<Patch>, PerceptionError> {
+        let err = |e| PerceptionError::backend(NAME, e);
+        let config = model.config();
+        let stride = sim_sam::Config::EMBEDDING_STRIDE;
+        let (rh, rw) = pre.resized_size;
+        let grid = (pre.input_size / stride) as i64;
+        // The embedding rows and columns that see the image rather than its padding.
+        let valid = (rh.div_ceil(stride) as i64, rw.div_ceil(stride) as i64);
+        let side = match self.config.decoder_window {
+            0 => grid,
+            s => s as i64,
+        }
+        .min(config.grid() as i64);
+        let n = self.config.points_per_side;
+        let clicks: Vec<[f32; 2]> = (0..n * n)
+            .map(|i| {
+                let (c, r) = (i % n, i / n);
+                [
+                    (c as f32 + 0.5) / n as f32 * rw as f32,
+                    (r as f32 + 0.5) / n as f32 * rh as f32,
+                ]
+            })
+            .collect();
+        let offset = f64::from(self.config.stability_offset);
+        tch::no_grad(|| {
+            let embedding = model.embed(&pre.pixels).map_err(err)?;
+            let mut patches = Vec::new();
+            for chunk in clicks.chunks(self.config.points_per_batch) {
+                let rows = chunk.len() as i64;
+                let windows: Vec<TokenWindow> = chunk
+                    .iter()
+                    .map(|p| TokenWindow::around(p[0], p[1], side, valid))
+                    .collect();
+                let points: Vec<[(f32, f32, i64); 1]> =
+                    chunk.iter().map(|p| [(p[0], p[1], 1)]).collect();
+                let maps: Vec<Tensor> = points
+                    .iter()
+                    .zip(&windows)
+                    .map(|(click, window)| {
+                        let prompt = [ClickPrompt {
+                            points: click,
+                            bbox: None,
+                        }];
+                        click_maps_in(&prompt, config, None, window, self.device)
+                    })
+                    .collect();
+                let xy: Vec<f32> = chunk.iter().flat_map(|p| [p[0], p[1]]).collect();
+                let prompts = PromptTensors {
+                    points: Some(
+                        Tensor::from_slice(&xy)
+                            .view([rows, 1, 1, 2])
+                            .to_device(self.device),
+                    ),
+                    labels: Some(Tensor::ones([rows, 1, 1], (Kind::Int64, self.device))),
+                    boxes: None,
+                    masks: Some(Tensor::cat(&maps, 0)),
+                };
+                let out = model
+                    .decode_windows(&embedding, &windows, &prompts, true)
+                    .map_err(err)?;
+                let (h, w) = (4 * windows[0].h, 4 * windows[0].w);
+                let k = out.iou_scores.size()[2];
+                let logits = out
+                    .masks
+                    .reshape([rows * k, h, w])
+                    .to_kind(Kind::Float)
+                    .to_device(Device::Cpu);
+                let iou = floats(&out.iou_scores)?;
+                let stable = floats(&stability(&logits, offset))?;
+                let positive = logits.gt(0.0);
+                for (i, window) in windows.iter().enumerate() {
+                    for j in 0..k as usize {
+                        let at = i * k as usize + j;
+                        if iou[at] < self.config.pred_iou_threshold
+                            || stable[at] < self.config.stability_threshold
+                        {
+                            continue;
+                        }
+                        let bits: Vec<bool> = Vec::<bool>::try_from(
+                            positive.get(at as i64).flatten(0, -1),
+                        )
+                        .map_err(|e| PerceptionError::Backend {
+                            backend: NAME.into(),
+                            reason: format!("reading a mask back: {e}"),
+                        })?;
+                        let (h, w) = (h as usize, w as usize);
+                        if cut_by_window(&bits, h, w, window, valid) {
+                            continue;
+                        }
+                        let window = (4 * window.y0 as usize, 4 * window.x0 as usize, h, w);
+                        patches.extend(Patch::new(
+                            iou[at] * stable[at],
+                            window,
+                            logits.get(at as i64),
+                            bits,
+                        ));
+                    }
+                }
+            }
+            Ok(patches)
+        })
+    }
+
     /// A square window of `side` (clamped to the image) centred on `(cx, cy)` and kept inside
     /// the image: its top-left corner and side.
     fn window(image: &RgbImage, cx: f32, cy: f32, side: f32) -> (u32, u32, u32) {
@@ -271,6 +475,35 @@ fn stability(logits: &Tensor, offset: f64) -> Tensor {
     hi / lo.clamp_min(1.0)
 }
 
+/// Whether the window's edge cuts the mask `bits` (`h × w`): it reaches an edge of the window
+/// that is not the image's. Such an answer is a piece of something larger than the window.
+fn cut_by_window(
+    bits: &[bool],
+    h: usize,
+    w: usize,
+    window: &TokenWindow,
+    valid: (i64, i64),
+) -> bool {
+    let row = |y: usize| (0..w).any(|x| bits[y * w + x]);
+    let col = |x: usize| (0..h).any(|y| bits[y * w + x]);
+    (window.y0 > 0 && row(0))
+        || (window.x0 > 0 && col(0))
+        || (window.y0 + window.h < valid.0 && row(h - 1))
+        || (window.x0 + window.w < valid.1 && col(w - 1))
+}
+
+/// Greedy NMS, best score first, on the low-resolution masks.
+fn non_maximum_suppression(mut patches: Vec<Patch>, max_iou: f32) -> Vec<Patch> {
+    patches.sort_by(|a, b| b.score.total_cmp(&a.score));
+    let mut kept: Vec<Patch> = Vec::new();
+    for p in patches {
+        if kept.iter().all(|k| k.iou(&p) <= max_iou) {
+            kept.push(p);
+        }
+    }
+    kept
+}
+
 fn floats(t: &Tensor) -> Result<Vec<f32>, PerceptionError> {
     Vec::<f32>::try_from(t.to_kind(Kind::Float).to_device(Device::Cpu).flatten(0, -1)).map_err(
         |e| PerceptionError::Backend {
@@ -288,42 +521,45 @@ impl Segmenter for SimSamSegmenter {
     fn candidates(&self, image: &RgbImage) -> Result<Vec<Mask>, PerceptionError> {
         check_image(image, "segmenter input")?;
         let model = self.lock();
-        let pre = sim_sam::preprocess(image, model.config(), self.device);
+        let pre = sam::preprocess(image, self.config.automatic_input_size, self.device);
+        let patches = self.automatic_patches(&model, &pre)?;
+        let patches = non_maximum_suppression(patches, self.config.nms_iou);
+        if patches.is_empty() {
+            return Ok(Vec::new());
+        }
+        // Only the survivors are brought to full size, each its window only, together.
+        let (oh, ow) = pre.original_size;
         let (rh, rw) = pre.resized_size;
-        let n = self.config.points_per_side;
-        let clicks: Vec<[f32; 2]> = (0..n * n)
-            .map(|i| {
-                let (c, r) = (i % n, i / n);
-                [
-                    (c as f32 + 0.5) / n as f32 * rw as f32,
-                    (r as f32 + 0.5) / n as f32 * rh as f32,
-                ]
-            })
+        // Original pixels per low-resolution mask pixel (stride 2 at the input).
+        let (sy, sx) = (2.0 * oh as f64 / rh as f64, 2.0 * ow as f64 / rw as f64);
+        let (h, w) = (patches[0].h, patches[0].w);
+        let (out_h, out_w) = (
+            ((h as f64 * sy).round() as i64).max(1),
+            ((w as f64 * sx).round() as i64).max(1),
+        );
+        let windows: Vec<Tensor> = patches
+            .iter()
+            .map(|p| p.logits.view([1, 1, h as i64, w as i64]))
             .collect();
-        let answers = self.answer(&model, &pre, &clicks)?;
-        let (rows, k) = (answers.iou.size()[0], answers.iou.size()[1]);
-        let m = answers.logits.size()[2];
-        let logits = answers.logits.view([rows * k, m, m]);
-        let iou = floats(&answers.iou)?;
-        let stable = floats(&stability(&logits, f64::from(self.config.stability_offset)))?;
-        let mut kept: Vec<(f32, i64)> = (0..(rows * k) as usize)
-            .filter(|&i| {
-                iou[i] >= self.config.pred_iou_threshold
-                    && stable[i] >= self.config.stability_threshold
-            })
-            .map(|i| (iou[i] * stable[i], i as i64))
-            .collect();
-        kept.sort_by(|a, b| b.0.total_cmp(&a.0));
-        let mut masks: Vec<Mask> = Vec::new();
-        for (_, i) in kept {
-            let mask = self.to_mask(&logits.get(i), &pre)?;
-            if mask.area() < self.config.min_area_px {
-                continue;
+        let up = Tensor::cat(&windows, 0).upsample_bilinear2d([out_h, out_w], false, None, None);
+        let bits =
+            Vec::<u8>::try_from(up.gt(0.0).to_kind(Kind::Uint8).flatten(0, -1)).map_err(|e| {
+                PerceptionError::Backend {
+                    backend: NAME.into(),
+                    reason: format!("reading masks back: {e}"),
+                }
+            })?;
+        let mut masks = Vec::with_capacity(patches.len());
+        for (p, one) in patches.iter().zip(bits.chunks((out_h * out_w) as usize)) {
+            let window = Mask::from_bitmap(out_w as u32, out_h as u32, one)?;
+            let (x0, y0) = (
+                (p.x0 as f64 * sx).round() as u32,
+                (p.y0 as f64 * sy).round() as u32,
+            );
+            let mask = window.placed(ow as u32, oh as u32, x0, y0);
+            if mask.area() >= self.config.min_area_px {
+                masks.push(mask);
             }
-            if masks.iter().any(|m| m.iou(&mask) > self.config.nms_iou) {
-                continue;
-            }
-            masks.push(mask);
         }
         Ok(masks)
     }
