@@ -357,12 +357,17 @@ fn labelled_real_photos_make_cases_the_learned_segmenter_scores() -> Result<()> 
     let report: Value = serde_json::from_slice(&report.stdout)?;
     assert_eq!(report["segmenter"], "sim_sam");
     assert_eq!(report["overall"]["errors"], 0);
-    // The shipped model measured a median click IoU of 0.37 on these photos (README,
-    // "Learned segmentation"): this floor catches a model that does not load or answers nothing.
+    // The shipped model measured a median click IoU of 0.37 and a candidate of IoU ≥ 0.5 for
+    // 2 of the 6 objects on these photos (README, "Learned segmentation"); the floors leave
+    // room for another CPU's rounding at the 0.5 edge.
     let ego = report["overall"]["ego_best_iou_median"]
         .as_f64()
         .expect("ego IoU");
-    assert!(ego > 0.04, "real-photo click IoU median {ego}");
+    assert!(ego > 0.3, "real-photo click IoU median {ego}");
+    let found = report["overall"]["candidate_at_05"]
+        .as_f64()
+        .expect("candidate fraction");
+    assert!(found > 0.15, "real-photo candidates ≥ 0.5: {found}");
     // A labels file naming a missing photo says which.
     let bad = dir.path().join("bad.json");
     std::fs::write(
