@@ -283,6 +283,20 @@ impl Default for MaskDecoderConfig {
 const BLOCK_DOWNSAMPLE: usize = 2;
 
 impl MaskDecoderConfig {
+    pub(crate) fn two_way(&self) -> TwoWayLayout {
+        TwoWayLayout {
+            hidden_size: self.hidden_size,
+            mlp_dim: self.mlp_dim,
+            num_hidden_layers: self.num_hidden_layers,
+            num_attention_heads: self.num_attention_heads,
+            block_downsample: BLOCK_DOWNSAMPLE,
+            final_downsample: self.attention_downsample_rate,
+            out_proj: "out_proj",
+            mlp: TwoWayMlp::Sam(self.hidden_act),
+            layer_norm_eps: self.layer_norm_eps,
+        }
+    }
+
     pub fn validate(&self) -> Result<()> {
         let c = self.hidden_size;
         if c == 0 || !c.is_multiple_of(8) {
@@ -1084,6 +1098,56 @@ impl PromptEncoder {
 // ------------------------------------------------------------------------------------------
 // Mask decoder.
 
+/// What SAM's and SAM 2's two-way transformers differ in; the rest is one module tree.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct TwoWayLayout {
+    pub hidden_size: usize,
+    pub mlp_dim: usize,
+    pub num_hidden_layers: usize,
+    pub num_attention_heads: usize,
+    /// Of the blocks' cross attentions (SAM: always 2) and of the final token-to-image one.
+    pub block_downsample: usize,
+    pub final_downsample: usize,
+    /// The attentions' output projection: `out_proj` (SAM) or `o_proj` (SAM 2).
+    pub out_proj: &'static str,
+    pub mlp: TwoWayMlp,
+    /// The blocks' layer norms (the final one is nn.LayerNorm's default in both).
+    pub layer_norm_eps: f64,
+}
+
+/// A two-way block's MLP.
+#[derive(Debug, Clone, Copy)]
+pub(crate) enum TwoWayMlp {
+    /// SAM's `lin1`, activation, `lin2`.
+    Sam(Activation),
+    /// SAM 2's `SamFeedForward` (ReLU) of the transformer's depth, as transformers builds it.
+    FeedForward,
+}
+
+enum BlockMlp {
+    Sam(MlpBlock),
+    FeedForward(FeedForward),
+}
+
+impl BlockMlp {
+    fn new(vs: nn::Path, l: &TwoWayLayout) -> Self {
+        let d = l.hidden_size;
+        match l.mlp {
+            TwoWayMlp::Sam(act) => BlockMlp::Sam(MlpBlock::new(vs, d, l.mlp_dim, act)),
+            TwoWayMlp::FeedForward => {
+                BlockMlp::FeedForward(FeedForward::new(vs, d, l.mlp_dim, d, l.num_hidden_layers))
+            }
+        }
+    }
+
+    fn forward(&self, xs: &Tensor) -> Tensor {
+        match self {
+            BlockMlp::Sam(m) => m.forward(xs),
+            BlockMlp::FeedForward(m) => m.forward(xs),
+        }
+    }
+}
+
 struct Attention {
     q_proj: nn::Linear,
     k_proj: nn::Linear,
@@ -1093,14 +1157,14 @@ struct Attention {
 }
 
 impl Attention {
-    fn new(vs: nn::Path, c: &MaskDecoderConfig, downsample: usize) -> Self {
-        let (d, inner) = (c.hidden_size, c.hidden_size / downsample);
+    fn new(vs: nn::Path, l: &TwoWayLayout, downsample: usize) -> Self {
+        let (d, inner) = (l.hidden_size, l.hidden_size / downsample);
         Attention {
             q_proj: linear(&vs / "q_proj", d, inner, true),
             k_proj: linear(&vs / "k_proj", d, inner, true),
             v_proj: linear(&vs / "v_proj", d, inner, true),
-            out_proj: linear(&vs / "out_proj", inner, d, true),
-            num_heads: c.num_attention_heads as i64,
+            out_proj: linear(&vs / l.out_proj, inner, d, true),
+            num_heads: l.num_attention_heads as i64,
         }
     }
 
@@ -1139,7 +1203,7 @@ struct TwoWayBlock {
     layer_norm1: nn::LayerNorm,
     cross_attn_token_to_image: Attention,
     layer_norm2: nn::LayerNorm,
-    mlp: MlpBlock,
+    mlp: BlockMlp,
     layer_norm3: nn::LayerNorm,
     layer_norm4: nn::LayerNorm,
     cross_attn_image_to_token: Attention,
@@ -1147,25 +1211,18 @@ struct TwoWayBlock {
 }
 
 impl TwoWayBlock {
-    fn new(vs: nn::Path, c: &MaskDecoderConfig, skip_first_layer_pe: bool) -> Self {
-        let (d, eps) = (c.hidden_size, c.layer_norm_eps);
+    fn new(vs: nn::Path, l: &TwoWayLayout, skip_first_layer_pe: bool) -> Self {
+        let norm = |name: &str| layer_norm(&vs / name, l.hidden_size, l.layer_norm_eps);
+        let rate = l.block_downsample;
         TwoWayBlock {
-            self_attn: Attention::new(&vs / "self_attn", c, 1),
-            layer_norm1: layer_norm(&vs / "layer_norm1", d, eps),
-            cross_attn_token_to_image: Attention::new(
-                &vs / "cross_attn_token_to_image",
-                c,
-                BLOCK_DOWNSAMPLE,
-            ),
-            layer_norm2: layer_norm(&vs / "layer_norm2", d, eps),
-            mlp: MlpBlock::new(&vs / "mlp", d, c.mlp_dim, c.hidden_act),
-            layer_norm3: layer_norm(&vs / "layer_norm3", d, eps),
-            layer_norm4: layer_norm(&vs / "layer_norm4", d, eps),
-            cross_attn_image_to_token: Attention::new(
-                &vs / "cross_attn_image_to_token",
-                c,
-                BLOCK_DOWNSAMPLE,
-            ),
+            self_attn: Attention::new(&vs / "self_attn", l, 1),
+            layer_norm1: norm("layer_norm1"),
+            cross_attn_token_to_image: Attention::new(&vs / "cross_attn_token_to_image", l, rate),
+            layer_norm2: norm("layer_norm2"),
+            mlp: BlockMlp::new(&vs / "mlp", l),
+            layer_norm3: norm("layer_norm3"),
+            layer_norm4: norm("layer_norm4"),
+            cross_attn_image_to_token: Attention::new(&vs / "cross_attn_image_to_token", l, rate),
             skip_first_layer_pe,
         }
     }
@@ -1197,31 +1254,37 @@ impl TwoWayBlock {
     }
 }
 
-struct TwoWayTransformer {
+/// The mask decoders' two-way transformer (`transformer`), SAM's and SAM 2's.
+pub(crate) struct TwoWayTransformer {
     layers: Vec<TwoWayBlock>,
     final_attn_token_to_image: Attention,
     layer_norm_final_attn: nn::LayerNorm,
 }
 
 impl TwoWayTransformer {
-    fn new(vs: nn::Path, c: &MaskDecoderConfig) -> Self {
+    pub(crate) fn new(vs: nn::Path, l: &TwoWayLayout) -> Self {
         let layers = &vs / "layers";
         TwoWayTransformer {
-            layers: (0..c.num_hidden_layers)
-                .map(|i| TwoWayBlock::new(&layers / i, c, i == 0))
+            layers: (0..l.num_hidden_layers)
+                .map(|i| TwoWayBlock::new(&layers / i, l, i == 0))
                 .collect(),
             final_attn_token_to_image: Attention::new(
                 &vs / "final_attn_token_to_image",
-                c,
-                c.attention_downsample_rate,
+                l,
+                l.final_downsample,
             ),
             // transformers builds this one with nn.LayerNorm's default eps.
-            layer_norm_final_attn: layer_norm(&vs / "layer_norm_final_attn", c.hidden_size, 1e-5),
+            layer_norm_final_attn: layer_norm(&vs / "layer_norm_final_attn", l.hidden_size, 1e-5),
         }
     }
 
     /// `tokens` `[N, T, C]`, `image` and `image_pe` `[N, hw, C]`.
-    fn forward(&self, tokens: &Tensor, image: &Tensor, image_pe: &Tensor) -> (Tensor, Tensor) {
+    pub(crate) fn forward(
+        &self,
+        tokens: &Tensor,
+        image: &Tensor,
+        image_pe: &Tensor,
+    ) -> (Tensor, Tensor) {
         let mut queries = tokens.shallow_clone();
         let mut keys = image.shallow_clone();
         for layer in &self.layers {
@@ -1315,7 +1378,7 @@ impl MaskDecoder {
         Ok(MaskDecoder {
             iou_token: embedding(&vs, "iou_token", 1, d),
             mask_tokens: embedding(&vs, "mask_tokens", tokens, d),
-            transformer: TwoWayTransformer::new(&vs / "transformer", c),
+            transformer: TwoWayTransformer::new(&vs / "transformer", &c.two_way()),
             upscale_conv1: up("upscale_conv1", d, d / 4),
             upscale_conv2: up("upscale_conv2", d / 4, d / 8),
             upscale_layer_norm: layer_norm(&vs / "upscale_layer_norm", d / 4, 1e-6),

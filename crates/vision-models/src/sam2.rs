@@ -47,8 +47,8 @@ use tch::{Device, Kind, Tensor};
 use crate::error::{Result, VisionError};
 use crate::sam::{
     self, Activation, FeedForward, MaskEmbedding, PIXEL_MEAN, PIXEL_STD, PositionalEmbedding,
-    Preprocessed, Prompt, PromptEmbeddings, PromptTensors, embedding, is_float, layer_norm,
-    layer_norm_channels_first, linear,
+    Preprocessed, Prompt, PromptEmbeddings, PromptTensors, TwoWayTransformer, embedding, is_float,
+    layer_norm, layer_norm_channels_first, linear,
 };
 use crate::weights::Checkpoint;
 
@@ -435,6 +435,22 @@ impl Default for MaskDecoderConfig {
 }
 
 impl MaskDecoderConfig {
+    /// SAM's two-way transformer with SAM 2's key names, MLPs and norms.
+    fn two_way(&self) -> sam::TwoWayLayout {
+        sam::TwoWayLayout {
+            hidden_size: self.hidden_size,
+            mlp_dim: self.mlp_dim,
+            num_hidden_layers: self.num_hidden_layers,
+            num_attention_heads: self.num_attention_heads,
+            block_downsample: self.attention_downsample_rate,
+            final_downsample: self.attention_downsample_rate,
+            out_proj: "o_proj",
+            mlp: sam::TwoWayMlp::FeedForward,
+            // nn.LayerNorm's default eps, as transformers builds them.
+            layer_norm_eps: 1e-5,
+        }
+    }
+
     pub fn validate(&self) -> Result<()> {
         let c = self.hidden_size;
         if c == 0 || !c.is_multiple_of(8) {
@@ -1180,149 +1196,6 @@ impl PromptEncoder {
 // ------------------------------------------------------------------------------------------
 // Mask decoder.
 
-struct Attention {
-    q_proj: nn::Linear,
-    k_proj: nn::Linear,
-    v_proj: nn::Linear,
-    o_proj: nn::Linear,
-    num_heads: i64,
-}
-
-impl Attention {
-    fn new(vs: nn::Path, c: &MaskDecoderConfig, downsample: usize) -> Self {
-        let (d, inner) = (c.hidden_size, c.hidden_size / downsample);
-        Attention {
-            q_proj: linear(&vs / "q_proj", d, inner, true),
-            k_proj: linear(&vs / "k_proj", d, inner, true),
-            v_proj: linear(&vs / "v_proj", d, inner, true),
-            o_proj: linear(&vs / "o_proj", inner, d, true),
-            num_heads: c.num_attention_heads as i64,
-        }
-    }
-
-    /// `[N, Tq, C]`, `[N, Tk, C]`, `[N, Tk, C]` → `[N, Tq, C]`.
-    fn forward(&self, q: &Tensor, k: &Tensor, v: &Tensor) -> Tensor {
-        let heads = |proj: &nn::Linear, xs: &Tensor| {
-            let s = xs.size();
-            proj.forward(xs)
-                .view([s[0], s[1], self.num_heads, -1])
-                .transpose(1, 2)
-        };
-        let (q, k, v) = (
-            heads(&self.q_proj, q),
-            heads(&self.k_proj, k),
-            heads(&self.v_proj, v),
-        );
-        let head_dim = q.size()[3];
-        let out = Tensor::scaled_dot_product_attention(
-            &q,
-            &k,
-            &v,
-            None::<Tensor>,
-            0.0,
-            false,
-            (head_dim as f64).powf(-0.5),
-            false,
-        );
-        let s = out.size();
-        self.o_proj
-            .forward(&out.transpose(1, 2).reshape([s[0], s[2], -1]))
-    }
-}
-
-struct TwoWayBlock {
-    self_attn: Attention,
-    layer_norm1: nn::LayerNorm,
-    cross_attn_token_to_image: Attention,
-    layer_norm2: nn::LayerNorm,
-    mlp: FeedForward,
-    layer_norm3: nn::LayerNorm,
-    layer_norm4: nn::LayerNorm,
-    cross_attn_image_to_token: Attention,
-    skip_first_layer_pe: bool,
-}
-
-impl TwoWayBlock {
-    fn new(vs: nn::Path, c: &MaskDecoderConfig, skip_first_layer_pe: bool) -> Self {
-        let d = c.hidden_size;
-        // nn.LayerNorm's default eps, as transformers builds them.
-        let norm = |name: &str| layer_norm(&vs / name, d, 1e-5);
-        let rate = c.attention_downsample_rate;
-        TwoWayBlock {
-            self_attn: Attention::new(&vs / "self_attn", c, 1),
-            layer_norm1: norm("layer_norm1"),
-            cross_attn_token_to_image: Attention::new(&vs / "cross_attn_token_to_image", c, rate),
-            layer_norm2: norm("layer_norm2"),
-            mlp: FeedForward::new(&vs / "mlp", d, c.mlp_dim, d, c.num_hidden_layers),
-            layer_norm3: norm("layer_norm3"),
-            layer_norm4: norm("layer_norm4"),
-            cross_attn_image_to_token: Attention::new(&vs / "cross_attn_image_to_token", c, rate),
-            skip_first_layer_pe,
-        }
-    }
-
-    fn forward(
-        &self,
-        queries: &Tensor,
-        keys: &Tensor,
-        query_pe: &Tensor,
-        key_pe: &Tensor,
-    ) -> (Tensor, Tensor) {
-        let queries = if self.skip_first_layer_pe {
-            self.self_attn.forward(queries, queries, queries)
-        } else {
-            let q = queries + query_pe;
-            queries + self.self_attn.forward(&q, &q, queries)
-        };
-        let queries = self.layer_norm1.forward(&queries);
-        let q = &queries + query_pe;
-        let k = keys + key_pe;
-        let queries = &queries + self.cross_attn_token_to_image.forward(&q, &k, keys);
-        let queries = self.layer_norm2.forward(&queries);
-        let queries = self
-            .layer_norm3
-            .forward(&(&queries + self.mlp.forward(&queries)));
-        let q = &queries + query_pe;
-        let keys = keys + self.cross_attn_image_to_token.forward(&k, &q, &queries);
-        (queries, self.layer_norm4.forward(&keys))
-    }
-}
-
-struct TwoWayTransformer {
-    layers: Vec<TwoWayBlock>,
-    final_attn_token_to_image: Attention,
-    layer_norm_final_attn: nn::LayerNorm,
-}
-
-impl TwoWayTransformer {
-    fn new(vs: nn::Path, c: &MaskDecoderConfig) -> Self {
-        let layers = &vs / "layers";
-        TwoWayTransformer {
-            layers: (0..c.num_hidden_layers)
-                .map(|i| TwoWayBlock::new(&layers / i, c, i == 0))
-                .collect(),
-            final_attn_token_to_image: Attention::new(
-                &vs / "final_attn_token_to_image",
-                c,
-                c.attention_downsample_rate,
-            ),
-            layer_norm_final_attn: layer_norm(&vs / "layer_norm_final_attn", c.hidden_size, 1e-5),
-        }
-    }
-
-    fn forward(&self, tokens: &Tensor, image: &Tensor, image_pe: &Tensor) -> (Tensor, Tensor) {
-        let mut queries = tokens.shallow_clone();
-        let mut keys = image.shallow_clone();
-        for layer in &self.layers {
-            (queries, keys) = layer.forward(&queries, &keys, tokens, image_pe);
-        }
-        let q = &queries + tokens;
-        let k = &keys + image_pe;
-        let queries = &queries + self.final_attn_token_to_image.forward(&q, &k, &keys);
-        (self.layer_norm_final_attn.forward(&queries), keys)
-    }
-}
-
 /// What [`MaskDecoder::forward`] returns.
 #[derive(Debug)]
 pub struct MaskPrediction {
@@ -1378,7 +1251,7 @@ impl MaskDecoder {
             obj_score_token: embedding(&vs, "obj_score_token", 1, d),
             iou_token: embedding(&vs, "iou_token", 1, d),
             mask_tokens: embedding(&vs, "mask_tokens", tokens, d),
-            transformer: TwoWayTransformer::new(&vs / "transformer", c),
+            transformer: TwoWayTransformer::new(&vs / "transformer", &c.two_way()),
             upscale_conv1: up("upscale_conv1", d, d / 4),
             upscale_conv2: up("upscale_conv2", d / 4, d / 8),
             upscale_layer_norm: layer_norm(&vs / "upscale_layer_norm", d / 4, 1e-6),
