@@ -5,6 +5,7 @@
 //! pixels and masks postprocessed back to them.
 
 mod support;
+use support::{Diffs, prompt_of};
 
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -17,7 +18,6 @@ use gaze2act_vision_models::sam::{
 use tch::{Device, Kind, Tensor};
 
 /// The bound on every compared tensor.
-const TOLERANCE: f64 = 1e-4;
 
 struct Reference {
     dir: tempfile::TempDir,
@@ -51,63 +51,7 @@ impl Reference {
     }
 
     fn prompts(&self, case: &str) -> PromptTensors {
-        let take = |k: &str| self.get(&format!("{case}.{k}")).map(Tensor::shallow_clone);
-        PromptTensors {
-            points: take("points"),
-            labels: take("labels"),
-            boxes: take("boxes"),
-            masks: take("masks"),
-        }
-    }
-}
-
-/// Max abs differences, printed and checked against TOLERANCE.
-#[derive(Default)]
-struct Diffs {
-    line: String,
-    worst: f64,
-}
-
-impl Diffs {
-    fn check(&mut self, what: &str, ours: &Tensor, reference: &Tensor) -> f64 {
-        let d = support::max_abs_diff(ours, reference);
-        let scale = reference.abs().max().double_value(&[]);
-        self.line += &format!(" {what} {d:.1e} (|ref| ≤ {scale:.2});");
-        assert!(
-            d <= TOLERANCE,
-            "{what}: max abs diff {d:.3e} above {TOLERANCE}"
-        );
-        self.worst = self.worst.max(d);
-        d
-    }
-
-    fn print(&mut self, head: &str) {
-        println!("{head}:{}", self.line);
-        self.line.clear();
-    }
-}
-
-fn floats(t: &Tensor) -> Vec<f64> {
-    Vec::<f64>::try_from(t.to_kind(Kind::Double).flatten(0, -1)).expect("floats")
-}
-
-/// The single-image API's [`Prompt`] holding the values of a batch-1 case's tensors.
-fn prompt_of(prompts: &PromptTensors) -> Prompt {
-    let points = prompts.points.as_ref().map_or_else(Vec::new, |p| {
-        floats(p).chunks(2).map(|c| [c[0], c[1]]).collect()
-    });
-    let labels = prompts.labels.as_ref().map_or_else(Vec::new, |l| {
-        floats(l).into_iter().map(|v| v as i64).collect()
-    });
-    let bbox = prompts.boxes.as_ref().map(|b| {
-        let v = floats(b);
-        [v[0], v[1], v[2], v[3]]
-    });
-    Prompt {
-        points,
-        labels,
-        bbox,
-        mask_logits: prompts.masks.as_ref().map(|m| m.get(0).get(0)),
+        support::case_prompts(&self.outputs, case)
     }
 }
 

@@ -7,7 +7,8 @@ use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-use tch::Tensor;
+use gaze2act_vision_models::sam::{Prompt, PromptTensors};
+use tch::{Kind, Tensor};
 
 pub fn deps() -> PathBuf {
     std::env::var_os("GAZE2ACT_DEPS").map_or_else(
@@ -93,4 +94,72 @@ pub fn read_tensors(path: &Path) -> HashMap<String, Tensor> {
 pub fn max_abs_diff(a: &Tensor, b: &Tensor) -> f64 {
     assert_eq!(a.size(), b.size(), "shapes differ");
     (a - b).abs().max().double_value(&[])
+}
+
+/// The parity tests' tolerance: max abs difference of every output (masks as logits).
+pub const TOLERANCE: f64 = 1e-4;
+
+/// Max abs differences, printed and checked against [`TOLERANCE`].
+#[derive(Default)]
+pub struct Diffs {
+    line: String,
+    pub worst: f64,
+}
+
+impl Diffs {
+    pub fn check(&mut self, what: &str, ours: &Tensor, reference: &Tensor) -> f64 {
+        let d = max_abs_diff(ours, reference);
+        let scale = reference.abs().max().double_value(&[]);
+        self.line += &format!(" {what} {d:.1e} (|ref| ≤ {scale:.2});");
+        assert!(
+            d <= TOLERANCE,
+            "{what}: max abs diff {d:.3e} above {TOLERANCE}"
+        );
+        self.worst = self.worst.max(d);
+        d
+    }
+
+    pub fn print(&mut self, head: &str) {
+        println!("{head}:{}", self.line);
+        self.line.clear();
+    }
+}
+
+pub fn floats(t: &Tensor) -> Vec<f64> {
+    Vec::<f64>::try_from(t.to_kind(Kind::Double).flatten(0, -1)).expect("floats")
+}
+
+/// A reference case's prompt tensors (`{case}.points` etc. in the reference's outputs).
+pub fn case_prompts(outputs: &HashMap<String, Tensor>, case: &str) -> PromptTensors {
+    let take = |k: &str| {
+        outputs
+            .get(&format!("{case}.{k}"))
+            .map(Tensor::shallow_clone)
+    };
+    PromptTensors {
+        points: take("points"),
+        labels: take("labels"),
+        boxes: take("boxes"),
+        masks: take("masks"),
+    }
+}
+
+/// The single-image API's [`Prompt`] holding the values of a batch-1 case's tensors.
+pub fn prompt_of(prompts: &PromptTensors) -> Prompt {
+    let points = prompts.points.as_ref().map_or_else(Vec::new, |p| {
+        floats(p).chunks(2).map(|c| [c[0], c[1]]).collect()
+    });
+    let labels = prompts.labels.as_ref().map_or_else(Vec::new, |l| {
+        floats(l).into_iter().map(|v| v as i64).collect()
+    });
+    let bbox = prompts.boxes.as_ref().map(|b| {
+        let v = floats(b);
+        [v[0], v[1], v[2], v[3]]
+    });
+    Prompt {
+        points,
+        labels,
+        bbox,
+        mask_logits: prompts.masks.as_ref().map(|m| m.get(0).get(0)),
+    }
 }
