@@ -106,10 +106,23 @@ fn automatic_masks_are_well_formed_and_the_tracker_prompt_stays_on_the_object() 
         found.candidates.len(),
         unfiltered.len()
     );
+    // SAM's refinement pass: every survivor prompted again with itself.
+    let refining = SimSamSegmenter::new(&SimSamSegmenterConfig {
+        refine_candidates: true,
+        ..SimSamSegmenterConfig::default()
+    })
+    .expect("model");
+    let refined = refining.candidates(&image).expect("candidates");
     let s = segmenter();
     for name in OBJECTS {
         let gt = truth(name);
         let iou = best_iou(&found.candidates, &gt);
+        let again_refined = best_iou(&refined, &gt);
+        eprintln!("{name}: refined candidate IoU {again_refined:.3}");
+        assert!(
+            again_refined >= CANDIDATE_FLOOR,
+            "{name}: best refined candidate IoU {again_refined:.3}"
+        );
         let object = best_iou(&found.objects, &gt);
         // The mask prompt: given the true mask, the answer stays on the object.
         let again = s

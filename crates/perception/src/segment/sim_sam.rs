@@ -62,6 +62,9 @@ pub struct SimSamSegmenterConfig {
     /// 16). Above the model's trained size (384) it is a zoom: small objects cover more
     /// tokens, at the image encoder's cost growing with the area. Default 576.
     pub automatic_input_size: usize,
+    /// Automatic mode: each mask that survives NMS is prompted once more with its click, its
+    /// box and itself (SAM's iterative refinement), in the same window. Default false.
+    pub refine_candidates: bool,
     /// Automatic mode: fewest predicted IoU, stability score (IoU of the mask thresholded at
     /// ±`stability_offset` logits) and pixels of a kept mask. Defaults 0.0, 0.6, 1.0, 60:
     /// fitted to the committed model, whose predicted IoU is low on transparent objects even
@@ -94,6 +97,7 @@ impl Default for SimSamSegmenterConfig {
             points_per_batch: 16,
             decoder_window: 16,
             automatic_input_size: 576,
+            refine_candidates: false,
             pred_iou_threshold: 0.0,
             stability_threshold: 0.6,
             stability_offset: 1.0,
@@ -152,6 +156,9 @@ struct Answers {
 /// lies in the whole frame's low-resolution map (mask pixels, stride 2 at the model's input).
 struct Patch {
     score: f32,
+    /// The click that made it (input pixels) and its decoder window.
+    click: [f32; 2],
+    window: TokenWindow,
     /// The window: top-left corner in the frame's map, and size.
     y0: usize,
     x0: usize,
@@ -168,14 +175,31 @@ struct Patch {
 }
 
 impl Patch {
+    /// The mask's box in input pixels (2 per mask pixel).
+    fn input_box(&self) -> [f32; 4] {
+        [
+            2.0 * self.cols.0 as f32,
+            2.0 * self.rows.0 as f32,
+            2.0 * self.cols.1 as f32,
+            2.0 * self.rows.1 as f32,
+        ]
+    }
+
     /// `None` when the mask is empty.
     fn new(
         score: f32,
-        window: (usize, usize, usize, usize),
+        click: [f32; 2],
+        window: TokenWindow,
         logits: Tensor,
         bits: Vec<bool>,
     ) -> Option<Self> {
-        let (y0, x0, h, w) = window;
+        // The window in the frame's low-resolution map (4 mask pixels per token).
+        let (y0, x0, h, w) = (
+            4 * window.y0 as usize,
+            4 * window.x0 as usize,
+            4 * window.h as usize,
+            4 * window.w as usize,
+        );
         let (mut rows, mut cols, mut area) = ((usize::MAX, 0), (usize::MAX, 0), 0);
         for (i, _) in bits.iter().enumerate().filter(|(_, b)| **b) {
             let (y, x) = (y0 + i / w, x0 + i % w);
@@ -185,6 +209,8 @@ impl Patch {
         }
         (area > 0).then_some(Patch {
             score,
+            click,
+            window,
             y0,
             x0,
             h,
@@ -213,6 +239,21 @@ impl Patch {
         }
         inter as f32 / (self.area + other.area - inter) as f32
     }
+}
+
+/// One click of the automatic mode, in its decoder window; for refinement with a previous
+/// answer's logits (the window's size) and box (input pixels).
+struct WindowPrompt<'a> {
+    click: [f32; 2],
+    window: TokenWindow,
+    prior: Option<(&'a Tensor, [f32; 4])>,
+}
+
+/// The embedding rows and columns that see the image rather than its padding.
+fn valid_grid(pre: &sam::Preprocessed) -> (i64, i64) {
+    let stride = sim_sam::Config::EMBEDDING_STRIDE;
+    let (rh, rw) = pre.resized_size;
+    (rh.div_ceil(stride) as i64, rw.div_ceil(stride) as i64)
 }
 
 impl SimSamSegmenter {
@@ -321,19 +362,17 @@ impl SimSamSegmenter {
         &self,
         model: &SimSam,
         pre: &sam::Preprocessed,
+        embedding: &Tensor,
     ) -> Result<Vec<Patch>, PerceptionError> {
-        let err = |e| PerceptionError::backend(NAME, e);
-        let config = model.config();
         let stride = sim_sam::Config::EMBEDDING_STRIDE;
         let (rh, rw) = pre.resized_size;
         let grid = (pre.input_size / stride) as i64;
-        // The embedding rows and columns that see the image rather than its padding.
-        let valid = (rh.div_ceil(stride) as i64, rw.div_ceil(stride) as i64);
+        let valid = valid_grid(pre);
         let side = match self.config.decoder_window {
             0 => grid,
             s => s as i64,
         }
-        .min(config.grid() as i64);
+        .min(model.config().grid() as i64);
         let n = self.config.points_per_side;
         let clicks: Vec<[f32; 2]> = (0..n * n)
             .map(|i| {
@@ -344,84 +383,145 @@ impl SimSamSegmenter {
                 ]
             })
             .collect();
-        let offset = f64::from(self.config.stability_offset);
-        tch::no_grad(|| {
-            let embedding = model.embed(&pre.pixels).map_err(err)?;
-            let mut patches = Vec::new();
-            for chunk in clicks.chunks(self.config.points_per_batch) {
-                let rows = chunk.len() as i64;
-                let windows: Vec<TokenWindow> = chunk
-                    .iter()
-                    .map(|p| TokenWindow::around(p[0], p[1], side, valid))
-                    .collect();
-                let points: Vec<[(f32, f32, i64); 1]> =
-                    chunk.iter().map(|p| [(p[0], p[1], 1)]).collect();
-                let maps: Vec<Tensor> = points
-                    .iter()
-                    .zip(&windows)
-                    .map(|(click, window)| {
-                        let prompt = [ClickPrompt {
-                            points: click,
-                            bbox: None,
-                        }];
-                        click_maps_in(&prompt, config, None, window, self.device)
-                    })
-                    .collect();
-                let xy: Vec<f32> = chunk.iter().flat_map(|p| [p[0], p[1]]).collect();
-                let prompts = PromptTensors {
-                    points: Some(
-                        Tensor::from_slice(&xy)
-                            .view([rows, 1, 1, 2])
-                            .to_device(self.device),
-                    ),
-                    labels: Some(Tensor::ones([rows, 1, 1], (Kind::Int64, self.device))),
-                    boxes: None,
-                    masks: Some(Tensor::cat(&maps, 0)),
-                };
-                let out = model
-                    .decode_windows(&embedding, &windows, &prompts, true)
-                    .map_err(err)?;
-                let (h, w) = (4 * windows[0].h, 4 * windows[0].w);
-                let k = out.iou_scores.size()[2];
-                let logits = out
-                    .masks
-                    .reshape([rows * k, h, w])
-                    .to_kind(Kind::Float)
-                    .to_device(Device::Cpu);
-                let iou = floats(&out.iou_scores)?;
-                let stable = floats(&stability(&logits, offset))?;
-                let positive = logits.gt(0.0);
-                for (i, window) in windows.iter().enumerate() {
-                    for j in 0..k as usize {
-                        let at = i * k as usize + j;
-                        if iou[at] < self.config.pred_iou_threshold
-                            || stable[at] < self.config.stability_threshold
-                        {
-                            continue;
-                        }
-                        let bits: Vec<bool> = Vec::<bool>::try_from(
-                            positive.get(at as i64).flatten(0, -1),
-                        )
-                        .map_err(|e| PerceptionError::Backend {
-                            backend: NAME.into(),
-                            reason: format!("reading a mask back: {e}"),
-                        })?;
-                        let (h, w) = (h as usize, w as usize);
-                        if cut_by_window(&bits, h, w, window, valid) {
-                            continue;
-                        }
-                        let window = (4 * window.y0 as usize, 4 * window.x0 as usize, h, w);
-                        patches.extend(Patch::new(
-                            iou[at] * stable[at],
-                            window,
-                            logits.get(at as i64),
-                            bits,
-                        ));
+        let mut patches = Vec::new();
+        for chunk in clicks.chunks(self.config.points_per_batch) {
+            let prompts: Vec<WindowPrompt> = chunk
+                .iter()
+                .map(|&click| WindowPrompt {
+                    click,
+                    window: TokenWindow::around(click[0], click[1], side, valid),
+                    prior: None,
+                })
+                .collect();
+            let answers = self.decode_patches(model, embedding, &prompts, true, valid)?;
+            patches.extend(answers.into_iter().map(|(_, p)| p));
+        }
+        Ok(patches)
+    }
+
+    /// SAM's iterative refinement of automatic masks: each prompted again, in its window,
+    /// with its click, its box and its own logits; an answer the filters refuse keeps the
+    /// first one.
+    fn refine(
+        &self,
+        model: &SimSam,
+        pre: &sam::Preprocessed,
+        embedding: &Tensor,
+        patches: Vec<Patch>,
+    ) -> Result<Vec<Patch>, PerceptionError> {
+        let valid = valid_grid(pre);
+        let mut refined = Vec::with_capacity(patches.len());
+        let mut rest = patches.into_iter();
+        loop {
+            let chunk: Vec<Patch> = rest.by_ref().take(self.config.points_per_batch).collect();
+            if chunk.is_empty() {
+                break;
+            }
+            let prompts: Vec<WindowPrompt> = chunk
+                .iter()
+                .map(|p| WindowPrompt {
+                    click: p.click,
+                    window: p.window,
+                    prior: Some((&p.logits, p.input_box())),
+                })
+                .collect();
+            let answers = self.decode_patches(model, embedding, &prompts, false, valid)?;
+            drop(prompts);
+            // One answer per prompt at most (single-mask output), in the prompts' order.
+            let mut answers = answers.into_iter().peekable();
+            for (i, p) in chunk.into_iter().enumerate() {
+                match answers.next_if(|(at, _)| *at == i).map(|(_, a)| a) {
+                    Some(mut a) => {
+                        a.score = p.score;
+                        refined.push(a);
                     }
+                    None => refined.push(p),
                 }
             }
-            Ok(patches)
-        })
+        }
+        Ok(refined)
+    }
+
+    /// Decodes `prompts` in their windows (one size) and keeps the answers that pass the
+    /// predicted-IoU and stability floors and that their window's edge does not cut, each
+    /// with the index of its prompt.
+    fn decode_patches(
+        &self,
+        model: &SimSam,
+        embedding: &Tensor,
+        prompts: &[WindowPrompt],
+        multimask: bool,
+        valid: (i64, i64),
+    ) -> Result<Vec<(usize, Patch)>, PerceptionError> {
+        let err = |e| PerceptionError::backend(NAME, e);
+        let config = model.config();
+        let rows = prompts.len() as i64;
+        let windows: Vec<TokenWindow> = prompts.iter().map(|p| p.window).collect();
+        let maps: Vec<Tensor> = prompts
+            .iter()
+            .map(|p| {
+                let points = [(p.click[0], p.click[1], 1)];
+                let prompt = [ClickPrompt {
+                    points: &points,
+                    bbox: p.prior.map(|(_, b)| b),
+                }];
+                let prior = p.prior.map(|(logits, _)| logits.unsqueeze(0).unsqueeze(0));
+                click_maps_in(&prompt, config, prior.as_ref(), &p.window, self.device)
+            })
+            .collect();
+        let xy: Vec<f32> = prompts.iter().flat_map(|p| p.click).collect();
+        let tensors = PromptTensors {
+            points: Some(
+                Tensor::from_slice(&xy)
+                    .view([rows, 1, 1, 2])
+                    .to_device(self.device),
+            ),
+            labels: Some(Tensor::ones([rows, 1, 1], (Kind::Int64, self.device))),
+            boxes: None,
+            masks: Some(Tensor::cat(&maps, 0)),
+        };
+        let out = tch::no_grad(|| model.decode_windows(embedding, &windows, &tensors, multimask))
+            .map_err(err)?;
+        let (h, w) = (4 * windows[0].h, 4 * windows[0].w);
+        let k = out.iou_scores.size()[2];
+        let logits = out
+            .masks
+            .reshape([rows * k, h, w])
+            .to_kind(Kind::Float)
+            .to_device(Device::Cpu);
+        let iou = floats(&out.iou_scores)?;
+        let stable = floats(&stability(&logits, f64::from(self.config.stability_offset)))?;
+        let positive = logits.gt(0.0);
+        let mut patches = Vec::new();
+        for (i, prompt) in prompts.iter().enumerate() {
+            for j in 0..k as usize {
+                let at = i * k as usize + j;
+                if iou[at] < self.config.pred_iou_threshold
+                    || stable[at] < self.config.stability_threshold
+                {
+                    continue;
+                }
+                let bits: Vec<bool> = Vec::<bool>::try_from(positive.get(at as i64).flatten(0, -1))
+                    .map_err(|e| PerceptionError::Backend {
+                        backend: NAME.into(),
+                        reason: format!("reading a mask back: {e}"),
+                    })?;
+                if cut_by_window(&bits, h as usize, w as usize, &prompt.window, valid) {
+                    continue;
+                }
+                patches.extend(
+                    Patch::new(
+                        iou[at] * stable[at],
+                        prompt.click,
+                        prompt.window,
+                        logits.get(at as i64),
+                        bits,
+                    )
+                    .map(|p| (i, p)),
+                );
+            }
+        }
+        Ok(patches)
     }
 
     /// A square window of `side` (clamped to the image) centred on `(cx, cy)` and kept inside
@@ -522,8 +622,14 @@ impl Segmenter for SimSamSegmenter {
         check_image(image, "segmenter input")?;
         let model = self.lock();
         let pre = sam::preprocess(image, self.config.automatic_input_size, self.device);
-        let patches = self.automatic_patches(&model, &pre)?;
-        let patches = non_maximum_suppression(patches, self.config.nms_iou);
+        let embedding = tch::no_grad(|| model.embed(&pre.pixels))
+            .map_err(|e| PerceptionError::backend(NAME, e))?;
+        let patches = self.automatic_patches(&model, &pre, &embedding)?;
+        let mut patches = non_maximum_suppression(patches, self.config.nms_iou);
+        if self.config.refine_candidates && !patches.is_empty() {
+            patches = self.refine(&model, &pre, &embedding, patches)?;
+            patches = non_maximum_suppression(patches, self.config.nms_iou);
+        }
         if patches.is_empty() {
             return Ok(Vec::new());
         }
