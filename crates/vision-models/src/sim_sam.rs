@@ -866,28 +866,16 @@ mod tests {
         let b = at(&shifted, moved, 12.0 + 56.0, 20.0 + 40.0);
         assert!(a.masks.allclose(&b.masks, 1e-4, 1e-4, false));
         // Windows that leave the embedding or exceed the trained grid are errors.
-        let out = TokenWindow {
-            y0: 10,
-            x0: 0,
-            h: 4,
-            w: 4,
-        };
-        assert!(
-            model
-                .decode_windows(&big, &[out], &click(1.0, 1.0), true)
-                .is_err()
-        );
-        let huge = TokenWindow {
-            y0: 0,
-            x0: 0,
-            h: 9,
-            w: 9,
-        };
-        assert!(
-            model
-                .decode_windows(&big, &[huge], &click(1.0, 1.0), true)
-                .is_err()
-        );
+        for (y0, side) in [(10, 4), (0, 9)] {
+            let bad = TokenWindow {
+                y0,
+                x0: 0,
+                h: side,
+                w: side,
+            };
+            let answer = model.decode_windows(&big, &[bad], &click(1.0, 1.0), true);
+            assert!(answer.is_err(), "{bad:?}");
+        }
     }
 
     #[test]

@@ -144,14 +144,6 @@ pub struct SimSamSegmenter {
     device: Device,
 }
 
-/// The low-resolution answers for a set of clicks on one embedded image.
-struct Answers {
-    /// `[N, k, m, m]` logits.
-    logits: Tensor,
-    /// `[N, k]`.
-    iou: Tensor,
-}
-
 /// An automatic-mode answer that passed the filters: its low-resolution mask where its window
 /// lies in the whole frame's low-resolution map (mask pixels, stride 2 at the model's input).
 struct Patch {
@@ -159,12 +151,7 @@ struct Patch {
     /// The click that made it (input pixels) and its decoder window.
     click: [f32; 2],
     window: TokenWindow,
-    /// The window: top-left corner in the frame's map, and size.
-    y0: usize,
-    x0: usize,
-    h: usize,
-    w: usize,
-    /// `h × w` logits.
+    /// The window's logits, 4 mask pixels per token.
     logits: Tensor,
     /// `logits > 0`, row-major.
     bits: Vec<bool>,
@@ -185,6 +172,12 @@ impl Patch {
         ]
     }
 
+    /// The window in the frame's low-resolution map (4 mask pixels per token): top-left
+    /// corner and size, `(y0, x0, h, w)`.
+    fn rect(&self) -> (usize, usize, usize, usize) {
+        window_rect(&self.window)
+    }
+
     /// `None` when the mask is empty.
     fn new(
         score: f32,
@@ -193,13 +186,7 @@ impl Patch {
         logits: Tensor,
         bits: Vec<bool>,
     ) -> Option<Self> {
-        // The window in the frame's low-resolution map (4 mask pixels per token).
-        let (y0, x0, h, w) = (
-            4 * window.y0 as usize,
-            4 * window.x0 as usize,
-            4 * window.h as usize,
-            4 * window.w as usize,
-        );
+        let (y0, x0, _, w) = window_rect(&window);
         let (mut rows, mut cols, mut area) = ((usize::MAX, 0), (usize::MAX, 0), 0);
         for (i, _) in bits.iter().enumerate().filter(|(_, b)| **b) {
             let (y, x) = (y0 + i / w, x0 + i % w);
@@ -211,10 +198,6 @@ impl Patch {
             score,
             click,
             window,
-            y0,
-            x0,
-            h,
-            w,
             logits,
             bits,
             area,
@@ -223,18 +206,16 @@ impl Patch {
         })
     }
 
-    fn get(&self, y: usize, x: usize) -> bool {
-        self.bits[(y - self.y0) * self.w + x - self.x0]
-    }
-
     /// IoU of the two low-resolution masks (only their boxes' overlap can intersect).
     fn iou(&self, other: &Patch) -> f32 {
         let (y0, y1) = (self.rows.0.max(other.rows.0), self.rows.1.min(other.rows.1));
         let (x0, x1) = (self.cols.0.max(other.cols.0), self.cols.1.min(other.cols.1));
+        let ((ay, ax, _, aw), (by, bx, _, bw)) = (self.rect(), other.rect());
         let mut inter = 0usize;
         for y in y0..y1 {
+            let (a, b) = ((y - ay) * aw, (y - by) * bw);
             for x in x0..x1 {
-                inter += usize::from(self.get(y, x) && other.get(y, x));
+                inter += usize::from(self.bits[a + x - ax] && other.bits[b + x - bx]);
             }
         }
         inter as f32 / (self.area + other.area - inter) as f32
@@ -247,6 +228,32 @@ struct WindowPrompt<'a> {
     click: [f32; 2],
     window: TokenWindow,
     prior: Option<(&'a Tensor, [f32; 4])>,
+}
+
+/// A token window in the frame's low-resolution map (4 mask pixels per token):
+/// `(y0, x0, h, w)`.
+fn window_rect(window: &TokenWindow) -> (usize, usize, usize, usize) {
+    (
+        4 * window.y0 as usize,
+        4 * window.x0 as usize,
+        4 * window.h as usize,
+        4 * window.w as usize,
+    )
+}
+
+/// One positive click per prompt row (input pixels), with the rows' mask prompts `[N, 1, ·, ·]`.
+fn positive_clicks(clicks: &[[f32; 2]], masks: Tensor, device: Device) -> PromptTensors {
+    let n = clicks.len() as i64;
+    PromptTensors {
+        points: Some(
+            Tensor::from_slice(&clicks.concat())
+                .view([n, 1, 1, 2])
+                .to_device(device),
+        ),
+        labels: Some(Tensor::ones([n, 1, 1], (Kind::Int64, device))),
+        boxes: None,
+        masks: Some(masks),
+    }
 }
 
 /// The embedding rows and columns that see the image rather than its padding.
@@ -308,51 +315,28 @@ impl SimSamSegmenter {
         self.model.lock().unwrap_or_else(|p| p.into_inner())
     }
 
-    /// Embeds `image` (resized to the model's input, padded) and answers `clicks` (model-input
-    /// pixels), `points_per_batch` at a time, with every granularity.
+    /// Embeds the preprocessed image and answers one positive click (model-input pixels)
+    /// with every granularity: logits `[k, m, m]` and their predicted IoUs.
     fn answer(
         &self,
         model: &SimSam,
         pre: &sam::Preprocessed,
-        clicks: &[[f32; 2]],
-    ) -> Result<Answers, PerceptionError> {
+        click: [f32; 2],
+    ) -> Result<(Tensor, Vec<f32>), PerceptionError> {
         let err = |e| PerceptionError::backend(NAME, e);
-        tch::no_grad(|| {
-            let embeddings = model.embed(&pre.pixels).map_err(err)?;
-            let mut logits = Vec::new();
-            let mut iou = Vec::new();
-            for chunk in clicks.chunks(self.config.points_per_batch) {
-                let n = chunk.len() as i64;
-                let xy: Vec<f32> = chunk.iter().flat_map(|p| [p[0], p[1]]).collect();
-                let clicks: Vec<[(f32, f32, i64); 1]> =
-                    chunk.iter().map(|p| [(p[0], p[1], 1)]).collect();
-                let maps: Vec<ClickPrompt> = clicks
-                    .iter()
-                    .map(|c| ClickPrompt {
-                        points: c,
-                        bbox: None,
-                    })
-                    .collect();
-                let prompts = PromptTensors {
-                    points: Some(
-                        Tensor::from_slice(&xy)
-                            .view([n, 1, 1, 2])
-                            .to_device(self.device),
-                    ),
-                    labels: Some(Tensor::ones([n, 1, 1], (Kind::Int64, self.device))),
-                    boxes: None,
-                    masks: Some(click_maps(&maps, model.config(), None, self.device)),
-                };
-                let rows = embeddings.expand([n, -1, -1, -1], false);
-                let out = model.decode(&rows, &prompts, true).map_err(err)?;
-                logits.push(out.masks.squeeze_dim(1));
-                iou.push(out.iou_scores.squeeze_dim(1));
-            }
-            Ok(Answers {
-                logits: Tensor::cat(&logits, 0),
-                iou: Tensor::cat(&iou, 0),
-            })
+        let points = [(click[0], click[1], 1)];
+        let map = [ClickPrompt {
+            points: &points,
+            bbox: None,
+        }];
+        let maps = click_maps(&map, model.config(), None, self.device);
+        let prompts = positive_clicks(&[click], maps, self.device);
+        let out = tch::no_grad(|| {
+            let embeddings = model.embed(&pre.pixels)?;
+            model.decode(&embeddings, &prompts, true)
         })
+        .map_err(err)?;
+        Ok((out.masks.get(0).get(0), floats(&out.iou_scores)?))
     }
 
     /// SAM's automatic mask generator up to NMS: a grid of clicks over the embedded image,
@@ -469,17 +453,8 @@ impl SimSamSegmenter {
                 click_maps_in(&prompt, config, prior.as_ref(), &p.window, self.device)
             })
             .collect();
-        let xy: Vec<f32> = prompts.iter().flat_map(|p| p.click).collect();
-        let tensors = PromptTensors {
-            points: Some(
-                Tensor::from_slice(&xy)
-                    .view([rows, 1, 1, 2])
-                    .to_device(self.device),
-            ),
-            labels: Some(Tensor::ones([rows, 1, 1], (Kind::Int64, self.device))),
-            boxes: None,
-            masks: Some(Tensor::cat(&maps, 0)),
-        };
+        let clicks: Vec<[f32; 2]> = prompts.iter().map(|p| p.click).collect();
+        let tensors = positive_clicks(&clicks, Tensor::cat(&maps, 0), self.device);
         let out = tch::no_grad(|| model.decode_windows(embedding, &windows, &tensors, multimask))
             .map_err(err)?;
         let (h, w) = (4 * windows[0].h, 4 * windows[0].w);
@@ -638,7 +613,7 @@ impl Segmenter for SimSamSegmenter {
         let (rh, rw) = pre.resized_size;
         // Original pixels per low-resolution mask pixel (stride 2 at the input).
         let (sy, sx) = (2.0 * oh as f64 / rh as f64, 2.0 * ow as f64 / rw as f64);
-        let (h, w) = (patches[0].h, patches[0].w);
+        let (_, _, h, w) = patches[0].rect();
         let (out_h, out_w) = (
             ((h as f64 * sy).round() as i64).max(1),
             ((w as f64 * sx).round() as i64).max(1),
@@ -658,9 +633,10 @@ impl Segmenter for SimSamSegmenter {
         let mut masks = Vec::with_capacity(patches.len());
         for (p, one) in patches.iter().zip(bits.chunks((out_h * out_w) as usize)) {
             let window = Mask::from_bitmap(out_w as u32, out_h as u32, one)?;
+            let (y0, x0, _, _) = p.rect();
             let (x0, y0) = (
-                (p.x0 as f64 * sx).round() as u32,
-                (p.y0 as f64 * sy).round() as u32,
+                (x0 as f64 * sx).round() as u32,
+                (y0 as f64 * sy).round() as u32,
             );
             let mask = window.placed(ow as u32, oh as u32, x0, y0);
             if mask.area() >= self.config.min_area_px {
@@ -726,8 +702,7 @@ impl Segmenter for SimSamSegmenter {
             f64::from(point.u - x0 as f32),
             f64::from(point.v - y0 as f32),
         ]);
-        let answers = self.answer(&model, &pre, &[[click[0] as f32, click[1] as f32]])?;
-        let iou = floats(&answers.iou.get(0))?;
+        let (logits, iou) = self.answer(&model, &pre, [click[0] as f32, click[1] as f32])?;
         let best = iou
             .iter()
             .enumerate()
@@ -738,7 +713,7 @@ impl Segmenter for SimSamSegmenter {
             if i != best && score < self.config.min_predicted_iou {
                 continue;
             }
-            let mask = self.to_mask(&answers.logits.get(0).get(i as i64), &pre)?;
+            let mask = self.to_mask(&logits.get(i as i64), &pre)?;
             if mask.is_empty() {
                 continue;
             }
