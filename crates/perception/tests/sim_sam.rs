@@ -113,25 +113,37 @@ fn automatic_masks_are_well_formed_and_the_tracker_prompt_stays_on_the_object() 
     })
     .expect("model");
     let refined = refining.candidates(&image).expect("candidates");
+    // The faster grid: clicks inside earlier answers skipped.
+    let skipping = SimSamSegmenter::new(&SimSamSegmenterConfig {
+        skip_covered_clicks: true,
+        ..SimSamSegmenterConfig::default()
+    })
+    .expect("model");
+    let skipped = skipping.candidates(&image).expect("candidates");
     let s = segmenter();
     for name in OBJECTS {
         let gt = truth(name);
         let iou = best_iou(&found.candidates, &gt);
         let again_refined = best_iou(&refined, &gt);
-        eprintln!("{name}: refined candidate IoU {again_refined:.3}");
+        let fewer_clicks = best_iou(&skipped, &gt);
+        eprintln!(
+            "{name}: refined candidate IoU {again_refined:.3}, skipping covered clicks \
+             {fewer_clicks:.3}"
+        );
         assert!(
-            again_refined >= CANDIDATE_FLOOR,
-            "{name}: best refined candidate IoU {again_refined:.3}"
+            again_refined >= CANDIDATE_FLOOR && fewer_clicks >= CANDIDATE_FLOOR,
+            "{name}: best refined candidate IoU {again_refined:.3}, skipping covered clicks \
+             {fewer_clicks:.3}"
         );
         let object = best_iou(&found.objects, &gt);
         // The mask prompt: given the true mask, the answer stays on the object.
         let again = s
-            .from_mask(&image, &gt)
+            .at_mask(&image, &gt)
             .expect("mask prompt")
             .expect("a mask");
         eprintln!(
             "{name}: best candidate IoU {iou:.3} (whole object {object:.3}, unfiltered {:.3}), \
-             from_mask IoU {:.3}",
+             at_mask IoU {:.3}",
             best_iou(&unfiltered, &gt),
             again.iou(&gt)
         );
@@ -141,7 +153,7 @@ fn automatic_masks_are_well_formed_and_the_tracker_prompt_stays_on_the_object() 
         );
         assert!(
             again.iou(&gt) >= TRACK_FLOOR,
-            "{name}: from_mask IoU {:.3}",
+            "{name}: at_mask IoU {:.3}",
             again.iou(&gt)
         );
     }
@@ -168,12 +180,12 @@ fn bad_input_is_refused_with_what_was_wrong() {
     ));
     let small = Mask::from_fn(10, 10, |_, _| true);
     assert!(matches!(
-        s.from_mask(&image, &small),
+        s.at_mask(&image, &small),
         Err(PerceptionError::MaskSize { .. })
     ));
     // An empty prior has nothing to follow.
     let none = Mask::from_fn(image.width(), image.height(), |_, _| false);
-    assert!(s.from_mask(&image, &none).expect("empty prior").is_none());
+    assert!(s.at_mask(&image, &none).expect("empty prior").is_none());
     // Tiny images (smaller than a model patch) still answer.
     let tiny = RgbImage::from_pixel(3, 2, image::Rgb([120, 40, 40]));
     s.at_point(&tiny, PixelPoint::new(1.5, 1.0))

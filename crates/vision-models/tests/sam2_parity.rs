@@ -16,8 +16,6 @@ use gaze2act_vision_models::sam::{Prompt, PromptTensors};
 use gaze2act_vision_models::sam2::{self, Config, ImageEmbeddings, Sam2};
 use tch::{Device, Kind, Tensor};
 
-/// The bound on every compared tensor.
-
 struct Reference {
     dir: tempfile::TempDir,
     outputs: std::collections::HashMap<String, Tensor>,

@@ -17,8 +17,6 @@ use gaze2act_vision_models::sam::{
 };
 use tch::{Device, Kind, Tensor};
 
-/// The bound on every compared tensor.
-
 struct Reference {
     dir: tempfile::TempDir,
     outputs: std::collections::HashMap<String, Tensor>,

@@ -133,7 +133,7 @@ pub fn run_episode(episode: &TrackEpisode, config: &PerceptionConfig) -> Result<
             episode.scene.display()
         );
     }
-    let ids = scene.labels().ids_for(&episode.object);
+    let ids = scene.labels().ids_for(episode.object);
     let robot = RobotConfig::default();
     let mut rng = <rand_chacha::ChaCha8Rng as rand::SeedableRng>::seed_from_u64(0);
     let held = jittered_state(&robot, 0.0, &mut rng);

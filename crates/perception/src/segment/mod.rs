@@ -45,7 +45,7 @@ pub trait Segmenter: Send + Sync {
     /// Mask prompt, for tracking (SAM2-style): the object's mask in `image` given `prior`, its
     /// mask carried into this frame by the motion. `None` when the backend has no prompted
     /// mode (the tracker then snaps to its own segments).
-    fn from_mask(&self, image: &RgbImage, prior: &Mask) -> Result<Option<Mask>, PerceptionError> {
+    fn at_mask(&self, image: &RgbImage, prior: &Mask) -> Result<Option<Mask>, PerceptionError> {
         let _ = (image, prior);
         Ok(None)
     }

@@ -14,7 +14,7 @@
 //!   survivors' windows are brought to full size.
 //! - Whole objects ([`Segmenter::objects`]): candidates that no larger candidate contains and
 //!   that are not the size of a table or a wall.
-//! - Mask prompt ([`Segmenter::from_mask`], the tracker): a window around the carried mask,
+//! - Mask prompt ([`Segmenter::at_mask`], the tracker): a window around the carried mask,
 //!   prompted with the mask's box (single-mask output).
 
 use std::path::{Path, PathBuf};
@@ -62,6 +62,13 @@ pub struct SimSamSegmenterConfig {
     /// 16). Above the model's trained size (384) it is a zoom: small objects cover more
     /// tokens, at the image encoder's cost growing with the area. Default 576.
     pub automatic_input_size: usize,
+    /// Automatic mode, for speed: the grid is decoded coarse clicks first (every other row
+    /// and column), and a later click is not decoded where earlier clicks' finest stable
+    /// answers already cover it (it would answer the same masks): one whole answer, or two
+    /// answers that their window cuts (surfaces, which may swallow a small object). About a
+    /// third fewer clicks and a quarter less time, at the cost of a small object now and then.
+    /// Default false.
+    pub skip_covered_clicks: bool,
     /// Automatic mode: each mask that survives NMS is prompted once more with its click, its
     /// box and itself (SAM's iterative refinement), in the same window. Default false.
     pub refine_candidates: bool,
@@ -80,7 +87,9 @@ pub struct SimSamSegmenterConfig {
     /// 64 px). Default 1.6.
     pub track_window: f32,
     /// Whole objects: a candidate this much inside a larger candidate is a part of it
-    /// (default 0.9); candidates above this fraction of the image are surfaces (default 0.25).
+    /// (default 0.7: the rim and inside of a cup, which the ego view sees from above, stick
+    /// out of the whole cup's mask by a few pixels, and kept as an object they outmatch it);
+    /// candidates above this fraction of the image are surfaces (default 0.25).
     pub contained_fraction: f32,
     pub max_object_fraction: f32,
     /// `cpu`, `cuda` or `auto`. Default cpu.
@@ -97,6 +106,7 @@ impl Default for SimSamSegmenterConfig {
             points_per_batch: 16,
             decoder_window: 16,
             automatic_input_size: 576,
+            skip_covered_clicks: false,
             refine_candidates: false,
             pred_iou_threshold: 0.0,
             stability_threshold: 0.6,
@@ -104,7 +114,7 @@ impl Default for SimSamSegmenterConfig {
             min_area_px: 60,
             nms_iou: 0.7,
             track_window: 1.6,
-            contained_fraction: 0.9,
+            contained_fraction: 0.7,
             max_object_fraction: 0.25,
             device: DeviceChoice::Cpu,
         }
@@ -241,6 +251,42 @@ fn window_rect(window: &TokenWindow) -> (usize, usize, usize, usize) {
     )
 }
 
+/// Where the automatic mode's answers lie in the frame's low-resolution map (2 input pixels
+/// per mask pixel), as votes: a click at 2 or more needs no decoding
+/// ([`SimSamSegmenterConfig::skip_covered_clicks`]).
+struct Coverage {
+    side: usize,
+    votes: Vec<u8>,
+}
+
+impl Coverage {
+    /// An empty map of `side × side` mask pixels (4 per embedding token).
+    fn new(side: usize) -> Self {
+        Self {
+            side,
+            votes: vec![0; side * side],
+        }
+    }
+
+    /// Adds `votes` under a window's mask (`window`'s size, row-major).
+    fn add(&mut self, window: &TokenWindow, mask: &[bool], votes: u8) {
+        let (y0, x0, _, w) = window_rect(window);
+        for (i, _) in mask.iter().enumerate().filter(|(_, b)| **b) {
+            let (y, x) = (y0 + i / w, x0 + i % w);
+            if y < self.side && x < self.side {
+                let v = &mut self.votes[y * self.side + x];
+                *v = v.saturating_add(votes);
+            }
+        }
+    }
+
+    /// Whether the input-frame point is covered (2 votes).
+    fn at_input(&self, point: [f32; 2]) -> bool {
+        let (x, y) = ((point[0] / 2.0) as usize, (point[1] / 2.0) as usize);
+        x < self.side && y < self.side && self.votes[y * self.side + x] >= 2
+    }
+}
+
 /// One positive click per prompt row (input pixels), with the rows' mask prompts `[N, 1, ·, ·]`.
 fn positive_clicks(clicks: &[[f32; 2]], masks: Tensor, device: Device) -> PromptTensors {
     let n = clicks.len() as i64;
@@ -358,17 +404,41 @@ impl SimSamSegmenter {
         }
         .min(model.config().grid() as i64);
         let n = self.config.points_per_side;
-        let clicks: Vec<[f32; 2]> = (0..n * n)
-            .map(|i| {
-                let (c, r) = (i % n, i / n);
-                [
-                    (c as f32 + 0.5) / n as f32 * rw as f32,
-                    (r as f32 + 0.5) / n as f32 * rh as f32,
-                ]
-            })
-            .collect();
+        let click = |c: usize, r: usize| {
+            [
+                (c as f32 + 0.5) / n as f32 * rw as f32,
+                (r as f32 + 0.5) / n as f32 * rh as f32,
+            ]
+        };
+        let coarse = |c: usize, r: usize| c.is_multiple_of(2) && r.is_multiple_of(2);
+        let order = (0..n * n).map(|i| (i % n, i / n));
+        let clicks: Vec<[f32; 2]> = if self.config.skip_covered_clicks {
+            let (first, rest): (Vec<_>, Vec<_>) = order.partition(|&(c, r)| coarse(c, r));
+            first
+                .into_iter()
+                .chain(rest)
+                .map(|(c, r)| click(c, r))
+                .collect()
+        } else {
+            order.map(|(c, r)| click(c, r)).collect()
+        };
+        let mut covered = self
+            .config
+            .skip_covered_clicks
+            .then(|| Coverage::new(4 * grid as usize));
         let mut patches = Vec::new();
-        for chunk in clicks.chunks(self.config.points_per_batch) {
+        let mut decoded = 0;
+        let mut next = clicks.into_iter();
+        loop {
+            let chunk: Vec<[f32; 2]> = next
+                .by_ref()
+                .filter(|&c| !covered.as_ref().is_some_and(|m| m.at_input(c)))
+                .take(self.config.points_per_batch)
+                .collect();
+            if chunk.is_empty() {
+                break;
+            }
+            decoded += chunk.len();
             let prompts: Vec<WindowPrompt> = chunk
                 .iter()
                 .map(|&click| WindowPrompt {
@@ -377,9 +447,11 @@ impl SimSamSegmenter {
                     prior: None,
                 })
                 .collect();
-            let answers = self.decode_patches(model, embedding, &prompts, true, valid)?;
+            let answers =
+                self.decode_patches(model, embedding, &prompts, true, valid, covered.as_mut())?;
             patches.extend(answers.into_iter().map(|(_, p)| p));
         }
+        tracing::debug!("sim_sam automatic: {decoded} of {} clicks decoded", n * n);
         Ok(patches)
     }
 
@@ -409,7 +481,7 @@ impl SimSamSegmenter {
                     prior: Some((&p.logits, p.input_box())),
                 })
                 .collect();
-            let answers = self.decode_patches(model, embedding, &prompts, false, valid)?;
+            let answers = self.decode_patches(model, embedding, &prompts, false, valid, None)?;
             drop(prompts);
             // One answer per prompt at most (single-mask output), in the prompts' order.
             let mut answers = answers.into_iter().peekable();
@@ -428,7 +500,8 @@ impl SimSamSegmenter {
 
     /// Decodes `prompts` in their windows (one size) and keeps the answers that pass the
     /// predicted-IoU and stability floors and that their window's edge does not cut, each
-    /// with the index of its prompt.
+    /// with the index of its prompt. With `covered`, each prompt's finest stable answer votes
+    /// there: twice when whole, once when its window cuts it.
     fn decode_patches(
         &self,
         model: &SimSam,
@@ -436,6 +509,7 @@ impl SimSamSegmenter {
         prompts: &[WindowPrompt],
         multimask: bool,
         valid: (i64, i64),
+        mut covered: Option<&mut Coverage>,
     ) -> Result<Vec<(usize, Patch)>, PerceptionError> {
         let err = |e| PerceptionError::backend(NAME, e);
         let config = model.config();
@@ -466,9 +540,17 @@ impl SimSamSegmenter {
             .to_device(Device::Cpu);
         let iou = floats(&out.iou_scores)?;
         let stable = floats(&stability(&logits, f64::from(self.config.stability_offset)))?;
-        let positive = logits.gt(0.0);
+        // Every answer's bits in one read.
+        let bits = Vec::<bool>::try_from(logits.gt(0.0).flatten(0, -1)).map_err(|e| {
+            PerceptionError::Backend {
+                backend: NAME.into(),
+                reason: format!("reading masks back: {e}"),
+            }
+        })?;
+        let pixels = (h * w) as usize;
         let mut patches = Vec::new();
         for (i, prompt) in prompts.iter().enumerate() {
+            let mut finest: Option<(usize, &[bool], bool)> = None;
             for j in 0..k as usize {
                 let at = i * k as usize + j;
                 if iou[at] < self.config.pred_iou_threshold
@@ -476,12 +558,13 @@ impl SimSamSegmenter {
                 {
                     continue;
                 }
-                let bits: Vec<bool> = Vec::<bool>::try_from(positive.get(at as i64).flatten(0, -1))
-                    .map_err(|e| PerceptionError::Backend {
-                        backend: NAME.into(),
-                        reason: format!("reading a mask back: {e}"),
-                    })?;
-                if cut_by_window(&bits, h as usize, w as usize, &prompt.window, valid) {
+                let mask = &bits[at * pixels..(at + 1) * pixels];
+                let cut = cut_by_window(mask, h as usize, w as usize, &prompt.window, valid);
+                let area = mask.iter().filter(|b| **b).count();
+                if area > 0 && finest.is_none_or(|(a, _, _)| area < a) {
+                    finest = Some((area, mask, cut));
+                }
+                if cut {
                     continue;
                 }
                 patches.extend(
@@ -490,13 +573,62 @@ impl SimSamSegmenter {
                         prompt.click,
                         prompt.window,
                         logits.get(at as i64),
-                        bits,
+                        mask.to_vec(),
                     )
                     .map(|p| (i, p)),
                 );
             }
+            if let (Some(cover), Some((_, mask, cut))) = (covered.as_deref_mut(), finest) {
+                cover.add(&prompt.window, mask, if cut { 1 } else { 2 });
+            }
         }
         Ok(patches)
+    }
+
+    /// The NMS survivors at the image's size: only their windows are upsampled, together.
+    fn full_size(
+        &self,
+        pre: &sam::Preprocessed,
+        patches: &[Patch],
+    ) -> Result<Vec<Mask>, PerceptionError> {
+        if patches.is_empty() {
+            return Ok(Vec::new());
+        }
+        let (oh, ow) = pre.original_size;
+        let (rh, rw) = pre.resized_size;
+        // Original pixels per low-resolution mask pixel (stride 2 at the input).
+        let (sy, sx) = (2.0 * oh as f64 / rh as f64, 2.0 * ow as f64 / rw as f64);
+        let (_, _, h, w) = patches[0].rect();
+        let (out_h, out_w) = (
+            ((h as f64 * sy).round() as i64).max(1),
+            ((w as f64 * sx).round() as i64).max(1),
+        );
+        let windows: Vec<Tensor> = patches
+            .iter()
+            .map(|p| p.logits.view([1, 1, h as i64, w as i64]))
+            .collect();
+        let up = Tensor::cat(&windows, 0).upsample_bilinear2d([out_h, out_w], false, None, None);
+        let bits =
+            Vec::<u8>::try_from(up.gt(0.0).to_kind(Kind::Uint8).flatten(0, -1)).map_err(|e| {
+                PerceptionError::Backend {
+                    backend: NAME.into(),
+                    reason: format!("reading masks back: {e}"),
+                }
+            })?;
+        let mut masks = Vec::with_capacity(patches.len());
+        for (p, one) in patches.iter().zip(bits.chunks((out_h * out_w) as usize)) {
+            let window = Mask::from_bitmap(out_w as u32, out_h as u32, one)?;
+            let (y0, x0, _, _) = p.rect();
+            let (x0, y0) = (
+                (x0 as f64 * sx).round() as u32,
+                (y0 as f64 * sy).round() as u32,
+            );
+            let mask = window.placed(ow as u32, oh as u32, x0, y0);
+            if mask.area() >= self.config.min_area_px {
+                masks.push(mask);
+            }
+        }
+        Ok(masks)
     }
 
     /// A square window of `side` (clamped to the image) centred on `(cx, cy)` and kept inside
@@ -595,54 +727,29 @@ impl Segmenter for SimSamSegmenter {
 
     fn candidates(&self, image: &RgbImage) -> Result<Vec<Mask>, PerceptionError> {
         check_image(image, "segmenter input")?;
+        let started = std::time::Instant::now();
         let model = self.lock();
         let pre = sam::preprocess(image, self.config.automatic_input_size, self.device);
         let embedding = tch::no_grad(|| model.embed(&pre.pixels))
             .map_err(|e| PerceptionError::backend(NAME, e))?;
+        let t_embed = started.elapsed();
         let patches = self.automatic_patches(&model, &pre, &embedding)?;
+        let (t_grid, answers) = (started.elapsed(), patches.len());
         let mut patches = non_maximum_suppression(patches, self.config.nms_iou);
         if self.config.refine_candidates && !patches.is_empty() {
             patches = self.refine(&model, &pre, &embedding, patches)?;
             patches = non_maximum_suppression(patches, self.config.nms_iou);
         }
-        if patches.is_empty() {
-            return Ok(Vec::new());
-        }
-        // Only the survivors are brought to full size, each its window only, together.
-        let (oh, ow) = pre.original_size;
-        let (rh, rw) = pre.resized_size;
-        // Original pixels per low-resolution mask pixel (stride 2 at the input).
-        let (sy, sx) = (2.0 * oh as f64 / rh as f64, 2.0 * ow as f64 / rw as f64);
-        let (_, _, h, w) = patches[0].rect();
-        let (out_h, out_w) = (
-            ((h as f64 * sy).round() as i64).max(1),
-            ((w as f64 * sx).round() as i64).max(1),
+        let t_nms = started.elapsed();
+        let masks = self.full_size(&pre, &patches)?;
+        tracing::debug!(
+            "sim_sam automatic: embedding {t_embed:.1?}, grid {:.1?} ({answers} answers), \
+             nms/refine {:.1?} ({} kept), full size {:.1?}",
+            t_grid - t_embed,
+            t_nms - t_grid,
+            patches.len(),
+            started.elapsed() - t_nms
         );
-        let windows: Vec<Tensor> = patches
-            .iter()
-            .map(|p| p.logits.view([1, 1, h as i64, w as i64]))
-            .collect();
-        let up = Tensor::cat(&windows, 0).upsample_bilinear2d([out_h, out_w], false, None, None);
-        let bits =
-            Vec::<u8>::try_from(up.gt(0.0).to_kind(Kind::Uint8).flatten(0, -1)).map_err(|e| {
-                PerceptionError::Backend {
-                    backend: NAME.into(),
-                    reason: format!("reading masks back: {e}"),
-                }
-            })?;
-        let mut masks = Vec::with_capacity(patches.len());
-        for (p, one) in patches.iter().zip(bits.chunks((out_h * out_w) as usize)) {
-            let window = Mask::from_bitmap(out_w as u32, out_h as u32, one)?;
-            let (y0, x0, _, _) = p.rect();
-            let (x0, y0) = (
-                (x0 as f64 * sx).round() as u32,
-                (y0 as f64 * sy).round() as u32,
-            );
-            let mask = window.placed(ow as u32, oh as u32, x0, y0);
-            if mask.area() >= self.config.min_area_px {
-                masks.push(mask);
-            }
-        }
         Ok(masks)
     }
 
@@ -724,7 +831,7 @@ impl Segmenter for SimSamSegmenter {
         Ok(masks)
     }
 
-    fn from_mask(&self, image: &RgbImage, prior: &Mask) -> Result<Option<Mask>, PerceptionError> {
+    fn at_mask(&self, image: &RgbImage, prior: &Mask) -> Result<Option<Mask>, PerceptionError> {
         check_image(image, "segmenter input")?;
         let (w, h) = image.dimensions();
         if prior.width() != w || prior.height() != h {

@@ -58,7 +58,7 @@ pub struct TrackerConfig {
     /// mask's and overlaps it by IoU ≥ 0.6; otherwise the moved mask is used. Default 0.3.
     pub refine_max_area_change: f32,
     /// A promptable segmenter that re-segments the target each frame from its carried mask
-    /// (SAM2-style, [`crate::segment::Segmenter::from_mask`]), e.g. `{backend: sim_sam}`. Its
+    /// (SAM2-style, [`crate::segment::Segmenter::at_mask`]), e.g. `{backend: sim_sam}`. Its
     /// mask is taken when it overlaps the carried one by IoU ≥ `segmenter_min_iou` (a hand
     /// touching the object stays out of it) and its area is within a factor
     /// `1 + segmenter_max_area_change` of the grounding-time area times the tracked scale²

@@ -7,7 +7,7 @@
 //!    window, with a truncated colour difference that an occluder cannot dominate, and a few
 //!    scales at the finest level. The score is the fraction of template pixels that match.
 //! 2. **Shape**: with a promptable segmenter configured (`tracker.segmenter`), the moved mask
-//!    prompts it ([`Segmenter::from_mask`]) and its answer is the new mask when the two agree.
+//!    prompts it ([`Segmenter::at_mask`]) and its answer is the new mask when the two agree.
 //!    Otherwise the moved mask is snapped to a graph segmentation of the window around it:
 //!    segments mostly inside it whose colours are more like the object's than the surrounding
 //!    ring's (colour histograms) make the new mask.
@@ -325,7 +325,7 @@ fn step(
 
     let scale = slot.scale * found.pose.s / slot.pose.s;
     let reshaped = match prompted {
-        Some(p) => p.from_mask(frame, &moved)?.filter(|m| {
+        Some(p) => p.at_mask(frame, &moved)?.filter(|m| {
             let expected = slot.grounded_area * scale * scale;
             m.iou(&moved) >= config.segmenter_min_iou
                 && within_ratio(m.area() as f32, expected, config.segmenter_max_area_change)

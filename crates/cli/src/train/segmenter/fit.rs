@@ -584,7 +584,7 @@ impl Fitter {
                     &target,
                     &fitter.config,
                 );
-                total = total + loss2;
+                total += loss2;
             }
             Ok((total, measured))
         };
