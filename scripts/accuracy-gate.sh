@@ -27,12 +27,15 @@ GATES=(
   "homography|--homography ${photos[*]} --rotations 0,90,180 --pairs-per-image 1 --points 4 --seed 7|configs/perception-xfeat.yml|--min within_5px=@HOMOGRAPHY_MIN@"
   "stereo|--stereo $GAZE2ACT_DEPS/fixtures/middlebury --points 30 --seed 7|configs/perception-xfeat.yml|--min within_5px=@STEREO_MIN@"
   "object-level|--suite configs/eval/object-level.yml --limit 9|configs/perception.yml|--min intent=@OBJECT_MIN@"
+  "object-level+sim-sam|--suite configs/eval/object-level.yml --limit 9|configs/perception-sim-sam.yml|--min intent=@SIMSAM_OBJECT_MIN@"
 )
+# A gate named `CASES+variant` grounds the cases of gate `CASES` with another config.
 # Floors: what this code measured on exactly these cases (2-core CPU; configs/eval/README.md,
 # "The accuracy gate"), minus a margin of about 3 cases per gate.
 HOMOGRAPHY_MIN=0.91   # measured 36/36 = 1.000 of points within 5 px (xfeat)
 STEREO_MIN=0.73       # measured 25/30 = 0.833 within 5 px (xfeat)
 OBJECT_MIN=0.55       # measured 7/9 = 0.778 intent (weight-free default), margin 2 cases
+SIMSAM_OBJECT_MIN=0.55  # measured 7/9 = 0.778 intent (the learned segmenter), margin 2 cases
 
 failed=0
 for gate in "${GATES[@]}"; do
@@ -40,7 +43,8 @@ for gate in "${GATES[@]}"; do
   bounds="${bounds//@HOMOGRAPHY_MIN@/$HOMOGRAPHY_MIN}"
   bounds="${bounds//@STEREO_MIN@/$STEREO_MIN}"
   bounds="${bounds//@OBJECT_MIN@/$OBJECT_MIN}"
-  dir="$OUT/$name"
+  bounds="${bounds//@SIMSAM_OBJECT_MIN@/$SIMSAM_OBJECT_MIN}"
+  dir="$OUT/${name%%+*}"
   if [ ! -s "$dir/cases.jsonl" ]; then
     rm -rf "$dir"
     log "$name: generating cases"

@@ -109,12 +109,7 @@ pub(crate) fn match_scene(
             // (a hammer's neck, absorbed into the table between handle and head): the objects
             // that close to it are taken together as the gazed one.
             let near: Vec<usize> = (0..objects.len())
-                .filter(|&i| {
-                    objects[i].mask.nearest_inside(gaze).is_some_and(|(x, y)| {
-                        let d = (x as f32 + 0.5 - gaze.u).hypot(y as f32 + 0.5 - gaze.v);
-                        d <= config.gaze_slack_px
-                    })
-                })
+                .filter(|&i| near_gaze(&objects[i].mask, gaze, config.gaze_slack_px))
                 .collect();
             match near.as_slice() {
                 [] => return Err("no whole ego object at the gaze".into()),
@@ -412,6 +407,16 @@ pub(crate) fn match_scene(
     })
 }
 
+/// Whether `mask` holds `gaze` or comes within `slack` pixels of it.
+fn near_gaze(mask: &Mask, gaze: PixelPoint, slack: f32) -> bool {
+    mask.nearest_inside(gaze)
+        .is_some_and(|(x, y)| (x as f32 + 0.5 - gaze.u).hypot(y as f32 + 0.5 - gaze.v) <= slack)
+}
+
+/// The point prompt's answer stands for the gazed ego object only up to this fraction of the
+/// ego window (a larger one is the table) ([`describe_ego_objects`]).
+const MAX_GAZED_FRACTION: f32 = 0.25;
+
 /// A pinned object may look at most this much larger or smaller (linear) than the ego object.
 const PIN_MAX_SCALE: f32 = 1.5;
 
@@ -552,6 +557,26 @@ fn describe_ego_objects(
     // One mask per object: granularities of the same object (found at several thresholds)
     // would otherwise count twice as context. The finer one stays (a coarse one may have swallowed a neighbour).
     let mut masks: Vec<Mask> = masks.iter().map(|m| m.placed(w, h, x0, y0)).collect();
+    // A small object at the gaze (a paper ball, a fruit) may be in no whole-object mask: the
+    // automatic mode merged it with its surroundings. The point prompt at the gaze, what the
+    // wearer singled out, gives it then (its finest object-sized answer).
+    if !masks
+        .iter()
+        .any(|m| near_gaze(m, gaze, config.gaze_slack_px))
+    {
+        let limit = MAX_GAZED_FRACTION * (cw * ch) as f32;
+        let at = PixelPoint {
+            u: gaze.u - x0 as f32,
+            v: gaze.v - y0 as f32,
+        };
+        let clicked = g
+            .segmenter()
+            .at_point(&crop, at)
+            .map_err(|e| format!("ego point prompt: {e}"))?;
+        if let Some(m) = clicked.iter().find(|m| (m.area() as f32) <= limit) {
+            masks.push(m.placed(w, h, x0, y0));
+        }
+    }
     masks.sort_by_key(Mask::area);
     let mut distinct: Vec<Mask> = Vec::new();
     for m in masks {
