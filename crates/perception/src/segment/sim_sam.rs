@@ -541,12 +541,7 @@ impl SimSamSegmenter {
         let iou = floats(&out.iou_scores)?;
         let stable = floats(&stability(&logits, f64::from(self.config.stability_offset)))?;
         // Every answer's bits in one read.
-        let bits = Vec::<bool>::try_from(logits.gt(0.0).flatten(0, -1)).map_err(|e| {
-            PerceptionError::Backend {
-                backend: NAME.into(),
-                reason: format!("reading masks back: {e}"),
-            }
-        })?;
+        let bits: Vec<bool> = read_back(&logits.gt(0.0), "masks")?;
         let pixels = (h * w) as usize;
         let mut patches = Vec::new();
         for (i, prompt) in prompts.iter().enumerate() {
@@ -560,9 +555,11 @@ impl SimSamSegmenter {
                 }
                 let mask = &bits[at * pixels..(at + 1) * pixels];
                 let cut = cut_by_window(mask, h as usize, w as usize, &prompt.window, valid);
-                let area = mask.iter().filter(|b| **b).count();
-                if area > 0 && finest.is_none_or(|(a, _, _)| area < a) {
-                    finest = Some((area, mask, cut));
+                if covered.is_some() {
+                    let area = mask.iter().filter(|b| **b).count();
+                    if area > 0 && finest.is_none_or(|(a, _, _)| area < a) {
+                        finest = Some((area, mask, cut));
+                    }
                 }
                 if cut {
                     continue;
@@ -608,13 +605,7 @@ impl SimSamSegmenter {
             .map(|p| p.logits.view([1, 1, h as i64, w as i64]))
             .collect();
         let up = Tensor::cat(&windows, 0).upsample_bilinear2d([out_h, out_w], false, None, None);
-        let bits =
-            Vec::<u8>::try_from(up.gt(0.0).to_kind(Kind::Uint8).flatten(0, -1)).map_err(|e| {
-                PerceptionError::Backend {
-                    backend: NAME.into(),
-                    reason: format!("reading masks back: {e}"),
-                }
-            })?;
+        let bits: Vec<u8> = read_back(&up.gt(0.0).to_kind(Kind::Uint8), "masks")?;
         let mut masks = Vec::with_capacity(patches.len());
         for (p, one) in patches.iter().zip(bits.chunks((out_h * out_w) as usize)) {
             let window = Mask::from_bitmap(out_w as u32, out_h as u32, one)?;
@@ -650,11 +641,7 @@ impl SimSamSegmenter {
         let full =
             sam::postprocess_masks(logits, pre).map_err(|e| PerceptionError::backend(NAME, e))?;
         let (h, w) = pre.original_size;
-        let bits: Vec<u8> = Vec::<u8>::try_from(full.gt(0.0).to_kind(Kind::Uint8).flatten(0, -1))
-            .map_err(|e| PerceptionError::Backend {
-            backend: NAME.into(),
-            reason: format!("reading a mask back: {e}"),
-        })?;
+        let bits: Vec<u8> = read_back(&full.gt(0.0).to_kind(Kind::Uint8), "a mask")?;
         Mask::from_bitmap(w as u32, h as u32, &bits)
     }
 }
@@ -712,12 +699,20 @@ fn non_maximum_suppression(mut patches: Vec<Patch>, max_iou: f32) -> Vec<Patch> 
 }
 
 fn floats(t: &Tensor) -> Result<Vec<f32>, PerceptionError> {
-    Vec::<f32>::try_from(t.to_kind(Kind::Float).to_device(Device::Cpu).flatten(0, -1)).map_err(
-        |e| PerceptionError::Backend {
+    read_back(&t.to_kind(Kind::Float), "scores")
+}
+
+/// A tensor's values, flattened, on the host; `what` names them in the error.
+fn read_back<T>(t: &Tensor, what: &str) -> Result<Vec<T>, PerceptionError>
+where
+    Vec<T>: TryFrom<Tensor, Error = tch::TchError>,
+{
+    Vec::<T>::try_from(t.to_device(Device::Cpu).flatten(0, -1)).map_err(|e| {
+        PerceptionError::Backend {
             backend: NAME.into(),
-            reason: format!("reading scores back: {e}"),
-        },
-    )
+            reason: format!("reading {what} back: {e}"),
+        }
+    })
 }
 
 impl Segmenter for SimSamSegmenter {
