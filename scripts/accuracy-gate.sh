@@ -60,5 +60,15 @@ for gate in "${GATES[@]}"; do
     failed=1
   fi
 done
+
+# Tracking: the 10 s episode of the hand reaching cup A (eval track's default scene), the
+# learned segmenter reshaping the mask each frame. Measured median IoU 0.963; the mask prompt
+# that compounded its own answers (before track_prior_logit) reached 0.756.
+TRACK_MIN=0.85
+log "track: eval track --config configs/perception-sim-sam.yml --min-median $TRACK_MIN"
+if ! "$G2A" eval track --config configs/perception-sim-sam.yml --min-median "$TRACK_MIN"; then
+  failed=1
+fi
+
 [ "$failed" = 0 ] || { echo "accuracy gate failed" >&2; exit 1; }
 log "all gates met"

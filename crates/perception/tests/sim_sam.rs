@@ -44,6 +44,7 @@ fn segmenter() -> SimSamSegmenter {
 const CLICK_FLOOR: f32 = 0.35;
 const CANDIDATE_FLOOR: f32 = 0.6;
 const TRACK_FLOOR: f32 = 0.9;
+const FED_BACK_FLOOR: f32 = 0.85;
 
 fn best_iou(masks: &[Mask], truth: &Mask) -> f32 {
     masks.iter().map(|m| m.iou(truth)).fold(0.0, f32::max)
@@ -156,6 +157,21 @@ fn automatic_masks_are_well_formed_and_the_tracker_prompt_stays_on_the_object() 
             "{name}: at_mask IoU {:.3}",
             again.iou(&gt)
         );
+        // Tracking feeds each answer back as the next prompt: it must not shrink or grow
+        // frame after frame on a still image.
+        let mut carried = again;
+        for _ in 0..10 {
+            carried = s
+                .at_mask(&image, &carried)
+                .expect("mask prompt")
+                .expect("a mask");
+        }
+        let (fed_back, area) = (carried.iou(&gt), carried.area() as f32 / gt.area() as f32);
+        eprintln!("{name}: at_mask fed back 10 times: IoU {fed_back:.3}, area ×{area:.2}");
+        assert!(
+            fed_back >= FED_BACK_FLOOR,
+            "{name}: at_mask fed back 10 times: IoU {fed_back:.3}, area ×{area:.2}"
+        );
     }
 }
 
@@ -208,4 +224,19 @@ fn a_missing_model_says_where_it_looked_and_how_to_train_one() {
     };
     let err = SimSamSegmenter::new(&config).err().expect("bad window");
     assert!(err.to_string().contains("point_window"), "{err}");
+    // The tracker's input can only be smaller than the trained 384 px, in whole patches.
+    for size in [0, 250, 400] {
+        let config = SimSamSegmenterConfig {
+            track_input_size: size,
+            ..SimSamSegmenterConfig::default()
+        };
+        let err = SimSamSegmenter::new(&config).err().expect("bad track input");
+        assert!(err.to_string().contains("track_input_size"), "{size}: {err}");
+    }
+    let config = SimSamSegmenterConfig {
+        track_prior_logit: f32::NAN,
+        ..SimSamSegmenterConfig::default()
+    };
+    let err = SimSamSegmenter::new(&config).err().expect("bad prior weight");
+    assert!(err.to_string().contains("track_prior_logit"), "{err}");
 }

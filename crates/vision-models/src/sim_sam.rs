@@ -12,8 +12,9 @@
 //!
 //! The input is `image_size`² (the image resized so its longer side fits, padded bottom-right,
 //! as SAM does), so the positional embedding's grid never changes between training and use.
-//! The one exception is [`SimSam::decode_windows`] (the automatic mode): a larger input, each
-//! prompt decoded in a window of it placed in the trained frame.
+//! The one exception is [`SimSam::decode_windows`]: an input of another size, each prompt
+//! decoded in a window of it placed in the trained frame (the automatic mode zooms in; the
+//! tracker's mask prompt embeds a smaller window whole).
 
 use std::path::Path;
 

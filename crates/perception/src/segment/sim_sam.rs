@@ -15,7 +15,9 @@
 //! - Whole objects ([`Segmenter::objects`]): candidates that no larger candidate contains and
 //!   that are not the size of a table or a wall.
 //! - Mask prompt ([`Segmenter::at_mask`], the tracker): a window around the carried mask,
-//!   prompted with the mask's box (single-mask output).
+//!   embedded smaller than the trained size (`track_input_size`) and decoded placed in the
+//!   trained frame, prompted with the mask's box and the mask itself at a weight that leaves
+//!   the band between them to the image (`track_prior_logit`), single-mask output.
 
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
@@ -86,6 +88,18 @@ pub struct SimSamSegmenterConfig {
     /// Mask prompts see a square window this many times the prior mask's larger side (at least
     /// 64 px). Default 1.6.
     pub track_window: f32,
+    /// Mask prompts: the window's side at the model's input, pixels (a multiple of 16, at most
+    /// the model's trained 384); the window is decoded placed in the trained frame. The image
+    /// encoder's cost goes with the area: 256 is ~2× faster than 384 and tracks as well
+    /// (`eval track`); 224 and below lose the target. Default 256.
+    pub track_input_size: usize,
+    /// Mask prompts: the carried mask's weight in the dense prompt, logits inside (+) and
+    /// outside (−) it, added to the box's ±2. At the box's own 2 the band between mask and box
+    /// is neutral (0), so the image decides the rim: fed back frame after frame, a mask
+    /// prompted at the confident 8 shrinks (area ×0.92 in 10 steps on the object-level suite,
+    /// IoU 0.97 → 0.91) where one at 2 holds (IoU 0.98 → 0.95); below 2 the answer is the
+    /// box's. Default 2.
+    pub track_prior_logit: f32,
     /// Whole objects: a candidate this much inside a larger candidate is a part of it
     /// (default 0.7: the rim and inside of a cup, which the ego view sees from above, stick
     /// out of the whole cup's mask by a few pixels, and kept as an object they outmatch it);
@@ -114,6 +128,8 @@ impl Default for SimSamSegmenterConfig {
             min_area_px: 60,
             nms_iou: 0.7,
             track_window: 1.6,
+            track_input_size: 256,
+            track_prior_logit: 2.0,
             contained_fraction: 0.7,
             max_object_fraction: 0.25,
             device: DeviceChoice::Cpu,
@@ -350,6 +366,20 @@ impl SimSamSegmenter {
             ))
         })?;
         let model = SimSam::load(&dir, device).map_err(|e| PerceptionError::backend(NAME, e))?;
+        let trained = model.config().image_size;
+        let t = config.track_input_size;
+        if t == 0 || !t.is_multiple_of(16) || t > trained {
+            return Err(bad(format!(
+                "track_input_size {t} must be a positive multiple of 16, at most the model's \
+                 trained {trained}"
+            )));
+        }
+        if !(config.track_prior_logit.is_finite() && config.track_prior_logit >= 0.0) {
+            return Err(bad(format!(
+                "track_prior_logit {} must be a finite number ≥ 0",
+                config.track_prior_logit
+            )));
+        }
         Ok(Self {
             model: Mutex::new(model),
             config: config.clone(),
@@ -846,27 +876,34 @@ impl Segmenter for SimSamSegmenter {
         let crop = image::imageops::crop_imm(image, x0, y0, side, side).to_image();
         let crop_prior = Mask::from_fn(side, side, |x, y| prior.get(x0 + x, y0 + y));
         let model = self.lock();
-        let pre = sim_sam::preprocess(&crop, model.config(), self.device);
+        let pre = sam::preprocess(&crop, self.config.track_input_size, self.device);
         let corner = |x: u32, y: u32| {
             pre.to_input_frame([f64::from(x) - f64::from(x0), f64::from(y) - f64::from(y0)])
         };
         let ([bx0, by0], [bx1, by1]) = (corner(b.x0, b.y0), corner(b.x1, b.y1));
+        let bbox = [bx0 as f32, by0 as f32, bx1 as f32, by1 as f32];
         let err = |e| PerceptionError::backend(NAME, e);
         let logits = tch::no_grad(|| -> Result<Tensor, PerceptionError> {
-            let embeddings = model.embed(&pre.pixels).map_err(err)?;
-            let boxes = Tensor::from_slice(&[bx0 as f32, by0 as f32, bx1 as f32, by1 as f32])
-                .view([1, 1, 4])
-                .to_device(self.device);
-            // The carried mask as a confident previous answer, plus its box.
-            let m = model.config().mask_side() as i64;
+            let embedding = model.embed(&pre.pixels).map_err(err)?;
+            // The whole embedding is one window, placed in the trained frame (at the trained
+            // size it is the trained frame).
+            let (_, _, gh, gw) = embedding.size4().map_err(|e| err(e.into()))?;
+            let window = TokenWindow {
+                y0: 0,
+                x0: 0,
+                h: gh,
+                w: gw,
+            };
+            // The carried mask as a previous answer, ±track_prior_logit, on top of its box's
+            // ±BOX_LOGIT (click_maps_in adds it).
+            let logit = f64::from(self.config.track_prior_logit);
             let prior = Tensor::from_slice(crop_prior.bits())
                 .view([1, 1, side as i64, side as i64])
                 .to_kind(Kind::Float)
                 .to_device(self.device)
-                .upsample_nearest2d([m, m], None, None)
-                * (2.0 * sim_sam::CLICK_LOGIT)
-                - sim_sam::CLICK_LOGIT;
-            let bbox = [bx0 as f32, by0 as f32, bx1 as f32, by1 as f32];
+                .upsample_nearest2d([4 * gh, 4 * gw], None, None)
+                * (2.0 * logit)
+                - logit;
             let prompt = [ClickPrompt {
                 points: &[],
                 bbox: Some(bbox),
@@ -874,15 +911,22 @@ impl Segmenter for SimSamSegmenter {
             let prompts = PromptTensors {
                 points: None,
                 labels: None,
-                boxes: Some(boxes),
-                masks: Some(click_maps(
+                boxes: Some(
+                    Tensor::from_slice(&bbox)
+                        .view([1, 1, 4])
+                        .to_device(self.device),
+                ),
+                masks: Some(click_maps_in(
                     &prompt,
                     model.config(),
                     Some(&prior),
+                    &window,
                     self.device,
                 )),
             };
-            let out = model.decode(&embeddings, &prompts, false).map_err(err)?;
+            let out = model
+                .decode_windows(&embedding, &[window], &prompts, false)
+                .map_err(err)?;
             Ok(out.masks.get(0).get(0).get(0))
         })?;
         let mask = self.to_mask(&logits, &pre)?.placed(w, h, x0, y0);
