@@ -26,7 +26,7 @@ use gaze2act_messages::PixelPoint;
 use gaze2act_vision_models::DeviceChoice;
 use gaze2act_vision_models::sam::{self, PromptTensors};
 use gaze2act_vision_models::sim_sam::{
-    self, ClickPrompt, SimSam, TokenWindow, click_maps, click_maps_in,
+    self, ClickPrompt, SimSam, TokenWindow, click_maps_in,
 };
 use image::RgbImage;
 use serde::{Deserialize, Serialize};
@@ -48,6 +48,10 @@ pub struct SimSamSegmenterConfig {
     /// Point prompts see a square window around the point, this fraction of the image's shorter
     /// side (1: the whole image). Default 0.45.
     pub point_window: f32,
+    /// Point prompts: the window's side at the model's input, pixels (a multiple of 16, at most
+    /// the model's trained 384), decoded placed in the trained frame. Default 320: ~25 % faster
+    /// than 384 at an ego click IoU median of 0.80 against 0.82 (288: 0.73).
+    pub point_input_size: usize,
     /// Point-prompt masks with a lower predicted IoU are dropped (the best one never). Default 0.5.
     pub min_predicted_iou: f32,
     /// Automatic mode: clicks per image side (a `n × n` grid). Default 16.
@@ -115,6 +119,7 @@ impl Default for SimSamSegmenterConfig {
         Self {
             model: PathBuf::from("models/sim-sam"),
             point_window: 0.45,
+            point_input_size: 320,
             min_predicted_iou: 0.5,
             points_per_side: 16,
             points_per_batch: 16,
@@ -318,6 +323,15 @@ fn positive_clicks(clicks: &[[f32; 2]], masks: Tensor, device: Device) -> Prompt
     }
 }
 
+/// The whole embedding of one image as one window: decoded placed in the trained frame, which
+/// it is when the input has the trained size.
+fn whole(embedding: &Tensor) -> Result<TokenWindow, PerceptionError> {
+    let (_, _, h, w) = embedding
+        .size4()
+        .map_err(|e| PerceptionError::backend(NAME, e.into()))?;
+    Ok(TokenWindow { y0: 0, x0: 0, h, w })
+}
+
 /// The embedding rows and columns that see the image rather than its padding.
 fn valid_grid(pre: &sam::Preprocessed) -> (i64, i64) {
     let stride = sim_sam::Config::EMBEDDING_STRIDE;
@@ -367,12 +381,16 @@ impl SimSamSegmenter {
         })?;
         let model = SimSam::load(&dir, device).map_err(|e| PerceptionError::backend(NAME, e))?;
         let trained = model.config().image_size;
-        let t = config.track_input_size;
-        if t == 0 || !t.is_multiple_of(16) || t > trained {
-            return Err(bad(format!(
-                "track_input_size {t} must be a positive multiple of 16, at most the model's \
-                 trained {trained}"
-            )));
+        for (key, t) in [
+            ("point_input_size", config.point_input_size),
+            ("track_input_size", config.track_input_size),
+        ] {
+            if t == 0 || !t.is_multiple_of(16) || t > trained {
+                return Err(bad(format!(
+                    "{key} {t} must be a positive multiple of 16, at most the model's trained \
+                     {trained}"
+                )));
+            }
         }
         if !(config.track_prior_logit.is_finite() && config.track_prior_logit >= 0.0) {
             return Err(bad(format!(
@@ -405,13 +423,15 @@ impl SimSamSegmenter {
             points: &points,
             bbox: None,
         }];
-        let maps = click_maps(&map, model.config(), None, self.device);
-        let prompts = positive_clicks(&[click], maps, self.device);
-        let out = tch::no_grad(|| {
-            let embeddings = model.embed(&pre.pixels)?;
-            model.decode(&embeddings, &prompts, true)
-        })
-        .map_err(err)?;
+        let out = tch::no_grad(|| -> Result<_, PerceptionError> {
+            let embedding = model.embed(&pre.pixels).map_err(err)?;
+            let window = whole(&embedding)?;
+            let maps = click_maps_in(&map, model.config(), None, &window, self.device);
+            let prompts = positive_clicks(&[click], maps, self.device);
+            model
+                .decode_windows(&embedding, &[window], &prompts, true)
+                .map_err(err)
+        })?;
         Ok((out.masks.get(0).get(0), floats(&out.iou_scores)?))
     }
 
@@ -829,7 +849,7 @@ impl Segmenter for SimSamSegmenter {
         );
         let crop = image::imageops::crop_imm(image, x0, y0, side, side).to_image();
         let model = self.lock();
-        let pre = sim_sam::preprocess(&crop, model.config(), self.device);
+        let pre = sam::preprocess(&crop, self.config.point_input_size, self.device);
         let click = pre.to_input_frame([
             f64::from(point.u - x0 as f32),
             f64::from(point.v - y0 as f32),
@@ -885,15 +905,8 @@ impl Segmenter for SimSamSegmenter {
         let err = |e| PerceptionError::backend(NAME, e);
         let logits = tch::no_grad(|| -> Result<Tensor, PerceptionError> {
             let embedding = model.embed(&pre.pixels).map_err(err)?;
-            // The whole embedding is one window, placed in the trained frame (at the trained
-            // size it is the trained frame).
-            let (_, _, gh, gw) = embedding.size4().map_err(|e| err(e.into()))?;
-            let window = TokenWindow {
-                y0: 0,
-                x0: 0,
-                h: gh,
-                w: gw,
-            };
+            let window = whole(&embedding)?;
+            let (gh, gw) = (window.h, window.w);
             // The carried mask as a previous answer, ±track_prior_logit, on top of its box's
             // ±BOX_LOGIT (click_maps_in adds it).
             let logit = f64::from(self.config.track_prior_logit);
