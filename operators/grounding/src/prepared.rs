@@ -5,10 +5,13 @@
 //! Robot frames arrive at 30 Hz and a frame's features take longer than a frame period on a
 //! 2-core CPU, so the worker takes a frame only when it is idle; frames in between are skipped.
 //! A trigger uses the prepared frame when it is recent enough, else the latest frame and
-//! computes its features itself.
+//! computes its features itself. When preparing one frame takes longer than that
+//! (`MAX_PREPARED_LAG_S`: a learned segmenter's automatic mode on a 2-core CPU), no prepared
+//! frame could ever be used, so the worker stops rather than hold a core the policy needs.
 
 use std::sync::mpsc::{Receiver, SyncSender, TrySendError};
 use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
 
 use gaze2act_messages::Image;
 use gaze2act_perception::{Grounder, PreparedMatches};
@@ -26,7 +29,9 @@ pub struct PreparedRobot {
 
 impl PreparedRobot {
     /// Starts the worker; `None` when the grounder has no matcher (nothing to prepare).
-    pub fn start(grounder: Arc<Grounder>) -> Option<Self> {
+    /// `max_lag`: the oldest prepared frame a trigger takes (the worker stops when it cannot
+    /// keep up with it).
+    pub fn start(grounder: Arc<Grounder>, max_lag: Duration) -> Option<Self> {
         if !grounder.has_matcher() {
             return None;
         }
@@ -36,7 +41,7 @@ impl PreparedRobot {
         let slot = Arc::clone(&latest);
         std::thread::Builder::new()
             .name("prepare-robot".into())
-            .spawn(move || work(&grounder, &frames, &slot))
+            .spawn(move || work(&grounder, &frames, &slot, max_lag))
             .ok()?;
         Some(Self { to_worker, latest })
     }
@@ -45,9 +50,8 @@ impl PreparedRobot {
     pub fn offer(&self, frame: &Image) {
         match self.to_worker.try_send(frame.clone()) {
             Ok(()) | Err(TrySendError::Full(_)) => {}
-            Err(TrySendError::Disconnected(_)) => {
-                tracing::debug!("robot feature worker has stopped")
-            }
+            // The worker stopped and said why.
+            Err(TrySendError::Disconnected(_)) => {}
         }
     }
 
@@ -60,7 +64,17 @@ impl PreparedRobot {
     }
 }
 
-fn work(grounder: &Grounder, frames: &Receiver<Image>, slot: &Mutex<Option<Arc<PreparedFrame>>>) {
+/// Consecutive preparations slower than the lag a trigger accepts before the worker stops (one
+/// slow call can be a cold start or a busy moment).
+const SLOW_RUNS: u32 = 3;
+
+fn work(
+    grounder: &Grounder,
+    frames: &Receiver<Image>,
+    slot: &Mutex<Option<Arc<PreparedFrame>>>,
+    max_lag: Duration,
+) {
+    let mut slow = 0;
     for frame in frames {
         let rgb = match frame.to_rgb8() {
             Ok(rgb) => rgb,
@@ -69,10 +83,24 @@ fn work(grounder: &Grounder, frames: &Receiver<Image>, slot: &Mutex<Option<Arc<P
                 continue;
             }
         };
+        let started = Instant::now();
         match grounder.prepare_matches(&rgb) {
             Ok(Some(features)) => {
                 *slot.lock().unwrap_or_else(|p| p.into_inner()) =
                     Some(Arc::new(PreparedFrame { frame, features }));
+                let took = started.elapsed();
+                slow = if took > max_lag { slow + 1 } else { 0 };
+                if slow == SLOW_RUNS {
+                    tracing::warn!(
+                        "preparing a robot frame takes {} ms, longer than MAX_PREPARED_LAG_S \
+                         ({} ms), so no prepared frame would ever be \
+                         used: the worker stops and each trigger computes the robot side \
+                         itself (raise MAX_PREPARED_LAG_S to keep preparing)",
+                        took.as_millis(),
+                        max_lag.as_millis()
+                    );
+                    return;
+                }
             }
             Ok(None) => return,
             Err(e) => tracing::warn!(seq = frame.seq, "robot frame features failed: {e}"),
@@ -106,18 +134,21 @@ mod tests {
     fn without_a_matcher_there_is_no_worker() {
         let grounder =
             Arc::new(Grounder::new(GroundingConfig::default()).expect("default grounder"));
-        assert!(PreparedRobot::start(grounder).is_none());
+        assert!(PreparedRobot::start(grounder, Duration::from_secs(1)).is_none());
     }
 
-    #[test]
-    fn the_worker_prepares_offered_frames_and_skips_while_busy() {
+    fn xfeat_grounder() -> Arc<Grounder> {
         let config = GroundingConfig {
             matcher: MatcherConfig::Xfeat(LearnedMatcherConfig::default()),
             ..GroundingConfig::default()
         };
-        let grounder =
-            Arc::new(Grounder::new(config).expect("xfeat weights (run scripts/setup.sh)"));
-        let prepared = PreparedRobot::start(grounder).expect("a worker");
+        Arc::new(Grounder::new(config).expect("xfeat weights (run scripts/setup.sh)"))
+    }
+
+    #[test]
+    fn the_worker_prepares_offered_frames_and_skips_while_busy() {
+        let prepared =
+            PreparedRobot::start(xfeat_grounder(), Duration::from_secs(60)).expect("a worker");
         assert!(prepared.latest().is_none());
         offer_until_prepared(&prepared, &frame(1));
         let p = prepared.latest().expect("prepared");
@@ -138,6 +169,27 @@ mod tests {
         broken.data.truncate(10);
         prepared.offer(&broken);
         offer_until_prepared(&prepared, &frame(42));
+    }
+
+    #[test]
+    fn a_worker_slower_than_the_accepted_lag_stops() {
+        // No preparation takes under a nanosecond: after SLOW_RUNS frames the worker is gone.
+        let prepared =
+            PreparedRobot::start(xfeat_grounder(), Duration::from_nanos(1)).expect("a worker");
+        let deadline = Instant::now() + Duration::from_secs(60);
+        let mut seq = 0;
+        loop {
+            seq += 1;
+            match prepared.to_worker.try_send(frame(seq)) {
+                Err(TrySendError::Disconnected(_)) => break,
+                Ok(()) | Err(TrySendError::Full(_)) => {}
+            }
+            assert!(Instant::now() < deadline, "the worker is still taking frames");
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        // Offers go nowhere and return at once; the last prepared frame stays readable.
+        prepared.offer(&frame(seq + 1));
+        assert!(prepared.latest().is_some());
     }
 
     /// Offers `frame` until the worker has prepared it (it takes one only when idle).

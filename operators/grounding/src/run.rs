@@ -30,7 +30,7 @@ pub fn run(mut node: DoraNode, mut events: EventStream, config: &NodeConfig) -> 
         Grounder::new(config.perception.grounding.clone())
             .context("cannot build the grounding backends")?,
     );
-    let prepared = PreparedRobot::start(Arc::clone(&grounder));
+    let prepared = PreparedRobot::start(Arc::clone(&grounder), config.max_prepared_lag);
     let mut session = Session::new(config.session.clone(), config.perception.fixation.clone());
     let output = DataId::from(TARGETS.to_owned());
     tracing::info!(
