@@ -230,13 +230,20 @@ fn a_missing_model_says_where_it_looked_and_how_to_train_one() {
             track_input_size: size,
             ..SimSamSegmenterConfig::default()
         };
-        let err = SimSamSegmenter::new(&config).err().expect("bad track input");
-        assert!(err.to_string().contains("track_input_size"), "{size}: {err}");
+        let err = SimSamSegmenter::new(&config)
+            .err()
+            .expect("bad track input");
+        assert!(
+            err.to_string().contains("track_input_size"),
+            "{size}: {err}"
+        );
     }
     let config = SimSamSegmenterConfig {
         track_prior_logit: f32::NAN,
         ..SimSamSegmenterConfig::default()
     };
-    let err = SimSamSegmenter::new(&config).err().expect("bad prior weight");
+    let err = SimSamSegmenter::new(&config)
+        .err()
+        .expect("bad prior weight");
     assert!(err.to_string().contains("track_prior_logit"), "{err}");
 }

@@ -184,7 +184,10 @@ mod tests {
                 Err(TrySendError::Disconnected(_)) => break,
                 Ok(()) | Err(TrySendError::Full(_)) => {}
             }
-            assert!(Instant::now() < deadline, "the worker is still taking frames");
+            assert!(
+                Instant::now() < deadline,
+                "the worker is still taking frames"
+            );
             std::thread::sleep(Duration::from_millis(20));
         }
         // Offers go nowhere and return at once; the last prepared frame stays readable.

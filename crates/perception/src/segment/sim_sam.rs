@@ -25,9 +25,7 @@ use std::sync::Mutex;
 use gaze2act_messages::PixelPoint;
 use gaze2act_vision_models::DeviceChoice;
 use gaze2act_vision_models::sam::{self, PromptTensors};
-use gaze2act_vision_models::sim_sam::{
-    self, ClickPrompt, SimSam, TokenWindow, click_maps_in,
-};
+use gaze2act_vision_models::sim_sam::{self, ClickPrompt, SimSam, TokenWindow, click_maps_in};
 use image::RgbImage;
 use serde::{Deserialize, Serialize};
 use tch::{Device, Kind, Tensor};
