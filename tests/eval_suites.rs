@@ -357,7 +357,7 @@ fn labelled_real_photos_make_cases_the_learned_segmenter_scores() -> Result<()> 
     let report: Value = serde_json::from_slice(&report.stdout)?;
     assert_eq!(report["segmenter"], "sim_sam");
     assert_eq!(report["overall"]["errors"], 0);
-    // The shipped model measured a median click IoU of 0.37 and a candidate of IoU ≥ 0.5 for
+    // The shipped model measured a median click IoU of 0.38 and a candidate of IoU ≥ 0.5 for
     // 2 of the 6 objects on these photos (README, "Learned segmentation"); the floors leave
     // room for another CPU's rounding at the 0.5 edge.
     let ego = report["overall"]["ego_best_iou_median"]
