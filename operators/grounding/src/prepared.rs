@@ -9,6 +9,7 @@
 //! (`MAX_PREPARED_LAG_S`: a learned segmenter's automatic mode on a 2-core CPU), no prepared
 //! frame could ever be used, so the worker stops rather than hold a core the policy needs.
 
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::mpsc::{Receiver, SyncSender, TrySendError};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
@@ -25,6 +26,9 @@ pub struct PreparedFrame {
 pub struct PreparedRobot {
     to_worker: SyncSender<Image>,
     latest: Arc<Mutex<Option<Arc<PreparedFrame>>>>,
+    /// The worker waits for a frame (so a frame is copied only for it to take; never again
+    /// once it has stopped).
+    idle: Arc<AtomicBool>,
 }
 
 impl PreparedRobot {
@@ -39,19 +43,31 @@ impl PreparedRobot {
         let (to_worker, frames) = std::sync::mpsc::sync_channel::<Image>(0);
         let latest = Arc::new(Mutex::new(None));
         let slot = Arc::clone(&latest);
+        let idle = Arc::new(AtomicBool::new(false));
+        let waiting = Arc::clone(&idle);
         std::thread::Builder::new()
             .name("prepare-robot".into())
-            .spawn(move || work(&grounder, &frames, &slot, max_lag))
+            .spawn(move || {
+                work(&grounder, &frames, &slot, &waiting, max_lag);
+                waiting.store(false, Ordering::Release);
+            })
             .ok()?;
-        Some(Self { to_worker, latest })
+        Some(Self {
+            to_worker,
+            latest,
+            idle,
+        })
     }
 
-    /// Hands `frame` to the worker if it is idle (otherwise it is skipped).
+    /// Hands `frame` to the worker if it is idle (otherwise it is skipped). A stopped worker
+    /// has said why; frames then go nowhere.
     pub fn offer(&self, frame: &Image) {
+        if !self.idle.load(Ordering::Acquire) {
+            return;
+        }
         match self.to_worker.try_send(frame.clone()) {
-            Ok(()) | Err(TrySendError::Full(_)) => {}
-            // The worker stopped and said why.
-            Err(TrySendError::Disconnected(_)) => {}
+            // Full: it became busy in between; Disconnected: it has just stopped.
+            Ok(()) | Err(TrySendError::Full(_) | TrySendError::Disconnected(_)) => {}
         }
     }
 
@@ -72,10 +88,14 @@ fn work(
     grounder: &Grounder,
     frames: &Receiver<Image>,
     slot: &Mutex<Option<Arc<PreparedFrame>>>,
+    idle: &AtomicBool,
     max_lag: Duration,
 ) {
     let mut slow = 0;
-    for frame in frames {
+    loop {
+        idle.store(true, Ordering::Release);
+        let Ok(frame) = frames.recv() else { return };
+        idle.store(false, Ordering::Release);
         let rgb = match frame.to_rgb8() {
             Ok(rgb) => rgb,
             Err(e) => {
@@ -190,7 +210,9 @@ mod tests {
             );
             std::thread::sleep(Duration::from_millis(20));
         }
-        // Offers go nowhere and return at once; the last prepared frame stays readable.
+        // Offers go nowhere (not even copied) and return at once; the last prepared frame
+        // stays readable.
+        assert!(!prepared.idle.load(Ordering::Acquire));
         prepared.offer(&frame(seq + 1));
         assert!(prepared.latest().is_some());
     }
