@@ -1813,6 +1813,19 @@ pub struct Preprocessed {
 }
 
 impl Preprocessed {
+    /// `pixels` with the padding cut back to the resized image, rounded up to a multiple of
+    /// `multiple` on each side: for a fully convolutional encoder (SimSam's), which need not
+    /// spend a quarter of its time on the padding of a 4:3 frame.
+    pub fn unpadded_pixels(&self, multiple: usize) -> Tensor {
+        let m = multiple.max(1);
+        let (rh, rw) = self.resized_size;
+        let side = |len: usize| (len.div_ceil(m) * m).min(self.input_size) as i64;
+        self.pixels
+            .narrow(2, 0, side(rh))
+            .narrow(3, 0, side(rw))
+            .contiguous()
+    }
+
     /// A point (x, y) of the original image → the model's input frame (each axis scaled by
     /// resized / original, as `SamProcessor` maps `input_points`).
     pub fn to_input_frame(&self, point: [f64; 2]) -> [f64; 2] {
@@ -1943,5 +1956,12 @@ mod tests {
         // The padding is zero, the image part black normalised.
         let pad = pre.pixels.narrow(2, 691, 1024 - 691);
         assert_eq!(pad.abs().max().double_value(&[]), 0.0);
+        // Unpadded: the image part rounded up to the multiple, the same values.
+        let cut = pre.unpadded_pixels(16);
+        assert_eq!(cut.size(), [1, 3, 704, 1024]);
+        assert!(cut.equal(&pre.pixels.narrow(2, 0, 704)));
+        // A 640×480 frame at SimSam's automatic 576: 432 rows, already a multiple of 16.
+        let pre = preprocess(&RgbImage::new(640, 480), 576, Device::Cpu);
+        assert_eq!(pre.unpadded_pixels(16).size(), [1, 3, 432, 576]);
     }
 }

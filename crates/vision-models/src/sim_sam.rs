@@ -28,7 +28,7 @@ use crate::sam::{
     self, Activation, MaskDecoder, MaskDecoderConfig, MaskPrediction, PositionalEmbedding,
     Preprocessed, PromptEncoder, PromptEncoderConfig, PromptTensors,
 };
-use crate::weights::Checkpoint;
+use crate::weights::{Checkpoint, WarmStart};
 
 const MODEL: &str = "SimSam";
 const WEIGHTS_HINT: &str = "; SimSam is gaze2act's own segmenter: use the committed \
@@ -400,17 +400,19 @@ impl ImageEncoder {
         }
     }
 
-    /// `[B, 3, S, S]` normalised pixels → `[B, hidden_size, S/8, S/8]`. Records gradients.
+    /// `[B, 3, H, W]` normalised pixels → `[B, hidden_size, H/8, W/8]`. Records gradients.
     pub fn forward(&self, pixels: &Tensor) -> Result<Tensor> {
         let s = pixels.size();
-        // Trained at `image_size`; fully convolutional but for the context blocks' attention,
-        // so a larger square input works for windowed decoding (a zoom).
-        if s.len() != 4 || s[0] == 0 || s[1] != 3 || s[2] != s[3] || s[2] == 0 || s[2] % 16 != 0 {
+        // Trained at `image_size`², but fully convolutional (the context blocks' position
+        // encoding is a convolution too), so any sides that are multiples of 16 work: a larger
+        // input is a zoom for windowed decoding, an unpadded one skips the padding.
+        let fits = |side: i64| side > 0 && side % INPUT_MULTIPLE as i64 == 0;
+        if s.len() != 4 || s[0] == 0 || s[1] != 3 || !fits(s[2]) || !fits(s[3]) {
             return Err(VisionError::shape(
                 MODEL,
                 "pixels",
                 format!(
-                    "[B, 3, S, S], S a multiple of 16 (trained at {})",
+                    "[B, 3, H, W], H and W multiples of {INPUT_MULTIPLE} (trained at {0}×{0})",
                     self.image_size
                 ),
                 s,
@@ -452,6 +454,9 @@ pub struct SimSam {
     config: Config,
 }
 
+/// The image encoder's input sides must be multiples of this (its deepest stride).
+pub const INPUT_MULTIPLE: usize = 16;
+
 /// The file names of a trained model's folder.
 pub const CONFIG_FILE: &str = "config.json";
 pub const WEIGHTS_FILE: &str = "model.safetensors";
@@ -491,8 +496,9 @@ impl SimSam {
         &self.config
     }
 
-    /// `[B, 3, S, S]` (see [`preprocess`]; S = `image_size`, or any multiple of 16 for
-    /// [`SimSam::decode_windows`]) → `[B, C, S/8, S/8]`. Records gradients.
+    /// `[B, 3, H, W]` (see [`preprocess`]: H = W = `image_size`; for
+    /// [`SimSam::decode_windows`], any multiples of [`INPUT_MULTIPLE`], e.g.
+    /// [`Preprocessed::unpadded_pixels`]) → `[B, C, H/8, W/8]`. Records gradients.
     pub fn embed(&self, pixels: &Tensor) -> Result<Tensor> {
         self.image_encoder.forward(pixels)
     }
@@ -670,6 +676,15 @@ pub fn load_weights(dir: &Path, vs: &mut nn::VarStore) -> Result<()> {
     Ok(())
 }
 
+/// Copies the weights in `dir` that `vs` has a variable of the same shape for, and leaves the
+/// rest fresh: training a changed layout on from a trained model (e.g. fewer decoder layers: the
+/// layers kept start trained). A shape that differs is still an error (`hidden_size` changed:
+/// nothing of the decoder would fit).
+pub fn warm_start(dir: &Path, vs: &mut nn::VarStore) -> Result<WarmStart> {
+    let file = std::path::absolute(dir.join(WEIGHTS_FILE)).unwrap_or(dir.join(WEIGHTS_FILE));
+    Checkpoint::open(MODEL, &file, WEIGHTS_HINT)?.warm_start_into(MODEL, vs)
+}
+
 /// An image as the model takes it: longer side `image_size`, normalised, padded (SAM's
 /// preprocessing at this model's size).
 pub fn preprocess(image: &RgbImage, config: &Config, device: Device) -> Preprocessed {
@@ -764,14 +779,80 @@ mod tests {
             .decode(&loaded.embed(&pixels).expect("embeds"), &prompts, true)
             .expect("decodes");
         assert!(again.masks.allclose(&out.masks, 1e-5, 1e-5, false));
-        // A wrong input shape is an error, not a panic; a larger square one is a zoom.
-        let wrong = Tensor::zeros([1, 3, 48, 64], (Kind::Float, Device::Cpu));
-        assert!(model.embed(&wrong).is_err());
+        // A side that is not a multiple of 16 is an error naming the rule, not a panic; a
+        // larger input is a zoom, an oblong one (an unpadded 4:3 frame) embeds as it is.
+        let wrong = Tensor::zeros([1, 3, 40, 64], (Kind::Float, Device::Cpu));
+        let e = model.embed(&wrong).expect_err("40 rows").to_string();
+        assert!(e.contains("multiples of 16"), "{e}");
         let zoomed = Tensor::zeros([1, 3, 96, 96], (Kind::Float, Device::Cpu));
         assert_eq!(
             model.embed(&zoomed).expect("embeds").size(),
             [1, 16, 12, 12]
         );
+        let oblong = Tensor::zeros([1, 3, 48, 64], (Kind::Float, Device::Cpu));
+        assert_eq!(model.embed(&oblong).expect("embeds").size(), [1, 16, 6, 8]);
+    }
+
+    #[test]
+    fn a_warm_start_keeps_the_layers_that_match_and_refuses_another_width() {
+        tch::manual_seed(0);
+        let two = Config {
+            decoder_layers: 2,
+            ..tiny()
+        };
+        let vs = nn::VarStore::new(Device::Cpu);
+        SimSam::new(vs.root(), &two).expect("builds");
+        let dir = tempfile::tempdir().expect("temp dir");
+        save(dir.path(), &vs, &two).expect("saves");
+
+        // One decoder layer: everything it has comes from the file, the second layer is dropped.
+        let mut one = nn::VarStore::new(Device::Cpu);
+        SimSam::new(one.root(), &tiny()).expect("builds");
+        let started = warm_start(dir.path(), &mut one).expect("warm start");
+        assert!(started.fresh.is_empty(), "{:?}", started.fresh);
+        assert!(!started.unused.is_empty());
+        assert!(
+            started
+                .unused
+                .iter()
+                .all(|k| k.starts_with("mask_decoder.transformer.layers.1.")),
+            "{:?}",
+            started.unused
+        );
+        let (ours, theirs) = (one.variables(), vs.variables());
+        for (name, value) in &ours {
+            assert!(
+                value.equal(&theirs[name]),
+                "{name} differs after the warm start"
+            );
+        }
+        // Three layers: the third starts fresh and is listed.
+        let mut three = nn::VarStore::new(Device::Cpu);
+        let config = Config {
+            decoder_layers: 3,
+            ..tiny()
+        };
+        SimSam::new(three.root(), &config).expect("builds");
+        let started = warm_start(dir.path(), &mut three).expect("warm start");
+        assert!(!started.fresh.is_empty() && started.unused.is_empty());
+        assert!(
+            started
+                .fresh
+                .iter()
+                .all(|k| k.starts_with("mask_decoder.transformer.layers.2."))
+        );
+        // Another width fits nothing of the decoder: an error naming the shapes.
+        let mut wide = nn::VarStore::new(Device::Cpu);
+        let config = Config {
+            hidden_size: 32,
+            iou_head_hidden_dim: 32,
+            ..tiny()
+        };
+        SimSam::new(wide.root(), &config).expect("builds");
+        let e = warm_start(dir.path(), &mut wide)
+            .expect_err("another width")
+            .to_string();
+        assert!(e.contains("shapes differ"), "{e}");
     }
 
     /// One positive click at `(x, y)` (input pixels) for `decode`/`decode_windows`.

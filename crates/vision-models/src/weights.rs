@@ -82,6 +82,24 @@ impl Checkpoint {
     /// keys no variable uses are returned (a model may ignore parts of a checkpoint, such as a
     /// training-only head), so the caller can decide.
     pub fn load_into(&self, model: &'static str, vs: &mut VarStore) -> Result<Vec<String>> {
+        let loaded = self.copy_into(model, vs, false)?;
+        Ok(loaded.unused)
+    }
+
+    /// A warm start: copies the tensors that `vs` has a variable for; variables without a key
+    /// keep their fresh values (a changed part of a model, trained anew). A key whose shape
+    /// differs from its variable's is still an error: it means a different layout, not a part
+    /// that is new.
+    pub fn warm_start_into(&self, model: &'static str, vs: &mut VarStore) -> Result<WarmStart> {
+        self.copy_into(model, vs, true)
+    }
+
+    fn copy_into(
+        &self,
+        model: &'static str,
+        vs: &mut VarStore,
+        allow_missing: bool,
+    ) -> Result<WarmStart> {
         let mut missing = Vec::new();
         let mut wrong_shape = Vec::new();
         let variables = vs.variables();
@@ -100,27 +118,28 @@ impl Checkpoint {
                 }
             }
         });
-        if !missing.is_empty() || !wrong_shape.is_empty() {
-            missing.sort();
-            wrong_shape.sort();
-            let mut detail = String::new();
-            if !missing.is_empty() {
-                detail += &format!("{} keys missing ({})", missing.len(), preview(&missing));
+        missing.sort();
+        wrong_shape.sort();
+        if (!allow_missing && !missing.is_empty()) || !wrong_shape.is_empty() {
+            let mut problems = Vec::new();
+            if !allow_missing && !missing.is_empty() {
+                problems.push(format!(
+                    "{} keys missing ({})",
+                    missing.len(),
+                    preview(&missing)
+                ));
             }
             if !wrong_shape.is_empty() {
-                if !detail.is_empty() {
-                    detail += "; ";
-                }
-                detail += &format!(
+                problems.push(format!(
                     "{} shapes differ ({})",
                     wrong_shape.len(),
                     preview(&wrong_shape)
-                );
+                ));
             }
             return Err(VisionError::WeightsMismatch {
                 model,
                 path: self.path.clone(),
-                detail,
+                detail: problems.join("; "),
             });
         }
         let mut unused: Vec<String> = self
@@ -130,8 +149,20 @@ impl Checkpoint {
             .cloned()
             .collect();
         unused.sort();
-        Ok(unused)
+        Ok(WarmStart {
+            fresh: missing,
+            unused,
+        })
     }
+}
+
+/// What [`Checkpoint::warm_start_into`] did besides copying.
+#[derive(Debug, Clone, Default, PartialEq, Eq, serde::Serialize)]
+pub struct WarmStart {
+    /// Variables the checkpoint has no key for: they keep their fresh values.
+    pub fresh: Vec<String>,
+    /// Keys no variable uses (a part of the old model that the new one dropped).
+    pub unused: Vec<String>,
 }
 
 fn preview(names: &[String]) -> String {

@@ -773,8 +773,11 @@ impl Segmenter for SimSamSegmenter {
         let started = std::time::Instant::now();
         let model = self.lock();
         let pre = sam::preprocess(image, self.config.automatic_input_size, self.device);
-        let embedding = tch::no_grad(|| model.embed(&pre.pixels))
-            .map_err(|e| PerceptionError::backend(NAME, e))?;
+        // The windows stay inside the image, so the padding is never decoded: not embedding
+        // it is ~20 % of the encoder's time on a 4:3 frame, at the same candidates.
+        let pixels = pre.unpadded_pixels(sim_sam::INPUT_MULTIPLE);
+        let embedding =
+            tch::no_grad(|| model.embed(&pixels)).map_err(|e| PerceptionError::backend(NAME, e))?;
         let t_embed = started.elapsed();
         let patches = self.automatic_patches(&model, &pre, &embedding)?;
         let (t_grid, answers) = (started.elapsed(), patches.len());

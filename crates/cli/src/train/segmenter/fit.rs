@@ -12,6 +12,7 @@ use gaze2act_vision_models::sam::PromptTensors;
 use gaze2act_vision_models::sim_sam::{
     self, ClickPrompt, Config as ModelConfig, SimSam, click_maps,
 };
+use gaze2act_vision_models::weights::WarmStart;
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
@@ -62,8 +63,12 @@ pub struct FitConfig {
     pub fixed_batches: Option<usize>,
     /// Start from a trained model's folder (e.g. `models/sim-sam`, relative to the working
     /// directory) instead of fresh weights: fine-tuning, on more steps or on other scenes. Its
-    /// config.json must equal `model:`.
+    /// config.json must equal `model:`, unless `warm_start`.
     pub init: Option<PathBuf>,
+    /// With `init`: `model:` may differ from the init model's config; the variables of the
+    /// same name and shape start from its weights, the others fresh (both lists go to the log
+    /// and the report). How the committed model's decoder went from two layers to one.
+    pub warm_start: bool,
     /// Held-out loss every this many steps (and at the end).
     pub eval_every: usize,
     pub seed: u64,
@@ -94,6 +99,7 @@ impl Default for FitConfig {
             dice_weight: 1.0,
             fixed_batches: None,
             init: None,
+            warm_start: false,
             eval_every: 250,
             seed: 0,
         }
@@ -463,6 +469,8 @@ pub struct Fitter {
     pub model: SimSam,
     optimizer: nn::Optimizer,
     pub step: usize,
+    /// What a warm start (`train.warm_start`) left fresh and dropped.
+    pub warm_start: Option<WarmStart>,
 }
 
 impl Fitter {
@@ -470,15 +478,32 @@ impl Fitter {
         tch::manual_seed(config.seed as i64);
         let mut vs = nn::VarStore::new(device);
         let model = SimSam::new(vs.root(), model_config).context("building SimSam")?;
+        let mut warm = None;
         if let Some(dir) = &config.init {
             let theirs = sim_sam::read_config(dir).context("train.init")?;
-            anyhow::ensure!(
-                &theirs == model_config,
-                "train.init: {} was trained with another model config ({theirs:?}); set `model:` to it",
-                dir.display()
-            );
-            sim_sam::load_weights(dir, &mut vs)
-                .with_context(|| format!("train.init: loading {}", dir.display()))?;
+            if config.warm_start {
+                let started = sim_sam::warm_start(dir, &mut vs)
+                    .with_context(|| format!("train.init: warm start from {}", dir.display()))?;
+                tracing::info!(
+                    "warm start from {}: {} variables fresh {:?}, {} keys dropped {:?}",
+                    dir.display(),
+                    started.fresh.len(),
+                    started.fresh,
+                    started.unused.len(),
+                    started.unused
+                );
+                warm = Some(started);
+            } else {
+                anyhow::ensure!(
+                    &theirs == model_config,
+                    "train.init: {} was trained with another model config ({theirs:?}); set \
+                     `model:` to it, or `train.warm_start: true` to start the parts that match \
+                     from it",
+                    dir.display()
+                );
+                sim_sam::load_weights(dir, &mut vs)
+                    .with_context(|| format!("train.init: loading {}", dir.display()))?;
+            }
         }
         let optimizer = nn::AdamW {
             wd: config.weight_decay,
@@ -492,6 +517,7 @@ impl Fitter {
             model,
             optimizer,
             step: 0,
+            warm_start: warm,
         })
     }
 

@@ -240,9 +240,10 @@ pub fn run(args: SegmenterTrainArgs) -> Result<()> {
         "[train] {steps} steps in {seconds:.0} s; model in {}",
         model_dir.display()
     );
-    let report = report::Report::new(
+    let mut report = report::Report::new(
         &args, &config, &manifest, curve, seconds, &model_dir, &data_dir,
     )?;
+    report.warm_start = fitter.warm_start.clone();
     report.write(&args.out)?;
     println!("{}", serde_json::to_string(&report.summary())?);
     Ok(())

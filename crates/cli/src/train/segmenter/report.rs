@@ -9,6 +9,7 @@ use std::path::Path;
 use anyhow::{Context, Result};
 use gaze2act_perception::Mask;
 use gaze2act_perception::segment::{Segmenter, SimSamSegmenter, SimSamSegmenterConfig};
+use gaze2act_vision_models::weights::WarmStart;
 use serde::Serialize;
 
 use super::data::{Manifest, read_label_names, read_view, scene_objects};
@@ -82,6 +83,9 @@ pub struct Report {
     pub train_scenes: usize,
     pub held_out_scenes: usize,
     pub parameters: usize,
+    /// `train.warm_start`: the variables that started fresh and the init model's keys dropped.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub warm_start: Option<WarmStart>,
     pub curve: Curve,
     /// Held-out scores: all, by kind, transparent, hand contact.
     pub held_out: BTreeMap<String, Summary>,
@@ -247,6 +251,7 @@ impl Report {
             train_scenes: manifest.scenes.iter().filter(|s| !s.held_out).count(),
             held_out_scenes: manifest.scenes.iter().filter(|s| s.held_out).count(),
             parameters,
+            warm_start: None,
             curve,
             held_out,
             objects,
