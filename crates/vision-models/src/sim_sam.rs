@@ -527,7 +527,8 @@ impl SimSam {
     /// cover more tokens. Prompt points and boxes are in the whole input frame; mask prompts
     /// (`prompts.masks`, e.g. [`click_maps_in`]) cover the window, `[N, 1, 4h, 4w]`. Masks come
     /// back `[N, 1, k, 4h, 4w]`, covering the window. All windows have one size, at most the
-    /// trained grid ([`Config::grid`]).
+    /// trained grid ([`Config::grid`]). `embedding` may also be `[N, C, H, W]`, one per prompt
+    /// row (training decodes a batch of images in windows so).
     pub fn decode_windows(
         &self,
         embedding: &Tensor,
@@ -554,11 +555,15 @@ impl SimSam {
                 && t.y0 + t.h <= h
                 && t.x0 + t.w <= w
         };
-        if b != 1 || !windows.iter().all(fits) {
+        let n = windows.len() as i64;
+        if (b != 1 && b != n) || !windows.iter().all(fits) {
             return Err(VisionError::shape(
                 MODEL,
                 "token windows",
-                format!("windows of one size, at most {grid}², inside one {h}×{w} embedding"),
+                format!(
+                    "windows of one size, at most {grid}², inside one {h}×{w} embedding or \
+                     one per window"
+                ),
                 format!("{b} embeddings, windows {windows:?}"),
             ));
         }
@@ -570,7 +575,18 @@ impl SimSam {
             vy0,
             vx0,
         );
-        let rows: Vec<Tensor> = windows.iter().map(|t| cut(embedding, t.y0, t.x0)).collect();
+        let rows: Vec<Tensor> = windows
+            .iter()
+            .enumerate()
+            .map(|(i, t)| {
+                let source = if b == 1 {
+                    embedding.shallow_clone()
+                } else {
+                    embedding.narrow(0, i as i64, 1)
+                };
+                cut(&source, t.y0, t.x0)
+            })
+            .collect();
         // Prompt coordinates move with their window, input pixels.
         let stride = Config::EMBEDDING_STRIDE as f32;
         let shifts: Vec<[f32; 2]> = windows
@@ -578,7 +594,6 @@ impl SimSam {
             .map(|t| [(t.x0 - vx0) as f32 * stride, (t.y0 - vy0) as f32 * stride])
             .collect();
         let device = embedding.device();
-        let n = windows.len() as i64;
         let shift_xy = Tensor::from_slice(&shifts.concat())
             .view([n, 1, 1, 2])
             .to_device(device);
@@ -947,6 +962,43 @@ mod tests {
         let a = at(&big, win, 12.0, 20.0);
         let b = at(&shifted, moved, 12.0 + 56.0, 20.0 + 40.0);
         assert!(a.masks.allclose(&b.masks, 1e-4, 1e-4, false));
+        // One embedding per row (a training batch of images) decodes each row as that
+        // image alone would; a count that is neither 1 nor the rows' is an error.
+        let pair = Tensor::cat(&[&big, &shifted], 0);
+        let mut both = click(12.0, 20.0);
+        both.points = Some(Tensor::from_slice(&[12f32, 20., 68., 60.]).view([2, 1, 1, 2]));
+        both.labels = Some(Tensor::from_slice(&[1i64, 1]).view([2, 1, 1]));
+        let map = |x: f32, y: f32, w: &TokenWindow| {
+            let points = [(x, y, 1)];
+            let c = [ClickPrompt {
+                points: &points,
+                bbox: None,
+            }];
+            click_maps_in(&c, &config, None, w, Device::Cpu)
+        };
+        both.masks = Some(Tensor::cat(
+            &[map(12.0, 20.0, &win), map(68.0, 60.0, &moved)],
+            0,
+        ));
+        let rows = model
+            .decode_windows(&pair, &[win, moved], &both, true)
+            .expect("decodes per row");
+        assert!(
+            rows.masks
+                .get(0)
+                .allclose(&a.masks.get(0), 1e-4, 1e-4, false)
+        );
+        assert!(
+            rows.masks
+                .get(1)
+                .allclose(&b.masks.get(0), 1e-4, 1e-4, false)
+        );
+        let three = Tensor::cat(&[&big, &big, &big], 0);
+        assert!(
+            model
+                .decode_windows(&three, &[win, moved], &both, true)
+                .is_err()
+        );
         // Windows that leave the embedding or exceed the trained grid are errors.
         for (y0, side) in [(10, 4), (0, 9)] {
             let bad = TokenWindow {

@@ -10,7 +10,7 @@ use std::time::Instant;
 use anyhow::{Context, Result};
 use gaze2act_vision_models::sam::PromptTensors;
 use gaze2act_vision_models::sim_sam::{
-    self, ClickPrompt, Config as ModelConfig, SimSam, click_maps,
+    self, ClickPrompt, Config as ModelConfig, SimSam, TokenWindow, click_maps, click_maps_in,
 };
 use gaze2act_vision_models::weights::WarmStart;
 use rand::Rng;
@@ -69,6 +69,13 @@ pub struct FitConfig {
     /// same name and shape start from its weights, the others fresh (both lists go to the log
     /// and the report). How the committed model's decoder went from two layers to one.
     pub warm_start: bool,
+    /// Chance that a batch is decoded in windows of the embedding, as the automatic mode
+    /// decodes (each prompt in a square of tokens around its first point or its box's centre,
+    /// placed in the trained frame: `SimSam::decode_windows`); the masks, targets and
+    /// correction clicks cover the window. The window's side in tokens is drawn from
+    /// `window_tokens` (inclusive).
+    pub window_probability: f64,
+    pub window_tokens: [usize; 2],
     /// Held-out loss every this many steps (and at the end).
     pub eval_every: usize,
     pub seed: u64,
@@ -100,6 +107,8 @@ impl Default for FitConfig {
             fixed_batches: None,
             init: None,
             warm_start: false,
+            window_probability: 0.0,
+            window_tokens: [16, 32],
             eval_every: 250,
             seed: 0,
         }
@@ -429,11 +438,11 @@ fn round_loss(
 fn correction_points(
     chosen: &Tensor,
     target: &Tensor,
-    input_side: usize,
+    frame: &MaskFrame,
     rng: &mut ChaCha8Rng,
 ) -> Vec<Option<(f32, f32, i64)>> {
     let m = chosen.size()[2] as usize;
-    let scale = input_side as f32 / m as f32;
+    let scale = frame.scale;
     let pred: Vec<f32> =
         Vec::try_from(chosen.gt(0.0).to_kind(Kind::Float).flatten(0, -1)).unwrap_or_default();
     let truth: Vec<f32> =
@@ -456,9 +465,42 @@ fn correction_points(
             } else {
                 (fp_mask, 0)
             };
-            pixel_in(&mask, m, true, rng).map(|(x, y)| (x * scale, y * scale, label))
+            let (ox, oy) = frame.offsets.get(r).copied().unwrap_or_default();
+            pixel_in(&mask, m, true, rng).map(|(x, y)| (ox + x * scale, oy + y * scale, label))
         })
         .collect()
+}
+
+/// Where a batch's low-resolution masks lie in the input frame: input pixels per mask pixel,
+/// and each row's top-left corner in input pixels (0 but for windowed decoding).
+struct MaskFrame {
+    scale: f32,
+    offsets: Vec<(f32, f32)>,
+}
+
+/// The square token window a prompt is decoded in: around its first point, else its box's
+/// centre (input pixels), inside the `grid`² embedding.
+fn prompt_window(p: &PromptSample, side: i64, grid: i64) -> TokenWindow {
+    let (x, y) = match (p.points.first(), p.bbox) {
+        (Some(&(x, y, _)), _) => (x, y),
+        (None, Some([x0, y0, x1, y1])) => ((x0 + x1) / 2.0, (y0 + y1) / 2.0),
+        (None, None) => (0.0, 0.0),
+    };
+    TokenWindow::around(x, y, side, (grid, grid))
+}
+
+/// `full` `[N, 1, m, m]` cut to each row's window (`[N, 1, 4s, 4s]`, stride 2 of the input).
+fn cut_to_windows(full: &Tensor, windows: &[TokenWindow]) -> Tensor {
+    let rows: Vec<Tensor> = windows
+        .iter()
+        .enumerate()
+        .map(|(i, w)| {
+            full.narrow(0, i as i64, 1)
+                .narrow(2, 4 * w.y0, 4 * w.h)
+                .narrow(3, 4 * w.x0, 4 * w.w)
+        })
+        .collect();
+    Tensor::cat(&rows, 0)
 }
 
 /// The optimiser and its schedule around a model being trained.
@@ -544,6 +586,32 @@ impl Fitter {
             }
         }
         anyhow::ensure!(!rows.is_empty(), "a batch without prompts");
+        let grid = self.model_config.grid() as i64;
+        // Drawn only when windows are on, so that a config without them draws the same
+        // random stream as before they existed (the committed model's command); held-out
+        // batches stay whole-frame, comparable between runs.
+        let p = self.config.window_probability.clamp(0.0, 1.0);
+        let windows: Option<Vec<TokenWindow>> =
+            (train && p > 0.0 && rng.random_bool(p)).then(|| {
+                let [lo, hi] = self.config.window_tokens;
+                let hi = hi.clamp(1, grid as usize);
+                let side = rng.random_range(lo.clamp(1, hi)..=hi) as i64;
+                rows.iter().map(|p| prompt_window(p, side, grid)).collect()
+            });
+        let frame = MaskFrame {
+            scale: side as f32 / mask_side as f32,
+            offsets: match &windows {
+                // Token → input pixels: the embedding's stride.
+                Some(ws) => ws
+                    .iter()
+                    .map(|w| {
+                        let stride = ModelConfig::EMBEDDING_STRIDE as f32;
+                        (w.x0 as f32 * stride, w.y0 as f32 * stride)
+                    })
+                    .collect(),
+                None => vec![(0.0, 0.0); rows.len()],
+            },
+        };
         let run = |fitter: &mut Self, rng: &mut ChaCha8Rng| -> Result<(Tensor, StepLoss)> {
             let embeddings = fitter.model.embed(&pixels(examples, device))?;
             let index = Tensor::from_slice(&row_image).to_device(device);
@@ -553,7 +621,11 @@ impl Fitter {
                 .zip(&row_image)
                 .map(|(p, &i)| &examples[i as usize].instances[p.target])
                 .collect();
-            let target = targets(&instances, side, mask_side, device);
+            let full_target = targets(&instances, side, mask_side, device);
+            let target = match &windows {
+                Some(ws) => cut_to_windows(&full_target, ws),
+                None => full_target,
+            };
             let multimask = kind == PromptKind::Click;
             let maps = |rows: &[&PromptSample], prior: Option<&Tensor>| {
                 let prompts: Vec<ClickPrompt> = rows
@@ -563,11 +635,37 @@ impl Fitter {
                         bbox: p.bbox,
                     })
                     .collect();
-                click_maps(&prompts, &fitter.model_config, prior, device)
+                match &windows {
+                    None => click_maps(&prompts, &fitter.model_config, prior, device),
+                    Some(ws) => {
+                        let each: Vec<Tensor> = prompts
+                            .iter()
+                            .zip(ws)
+                            .enumerate()
+                            .map(|(i, (p, w))| {
+                                let prior = prior.map(|t| t.narrow(0, i as i64, 1));
+                                click_maps_in(
+                                    std::slice::from_ref(p),
+                                    &fitter.model_config,
+                                    prior.as_ref(),
+                                    w,
+                                    device,
+                                )
+                            })
+                            .collect();
+                        Tensor::cat(&each, 0)
+                    }
+                }
             };
-            let first = fitter.model.decode(
-                &per_row,
-                &prompt_tensors(&rows, Some(maps(&rows, None))).to_device(device),
+            let decode = |fitter: &Self, prompts: PromptTensors, multimask| match &windows {
+                None => fitter.model.decode(&per_row, &prompts, multimask),
+                Some(ws) => fitter
+                    .model
+                    .decode_windows(&per_row, ws, &prompts, multimask),
+            };
+            let first = decode(
+                fitter,
+                prompt_tensors(&rows, Some(maps(&rows, None))).to_device(device),
                 multimask,
             )?;
             let logits = first.masks.squeeze_dim(1);
@@ -575,18 +673,17 @@ impl Fitter {
             let (mut total, measured, best) =
                 round_loss(&logits, &iou_pred, &target, &fitter.config);
             if correction {
+                let m = logits.size()[2];
                 let chosen = tch::no_grad(|| {
                     logits
                         .gather(
                             1,
-                            &best
-                                .view([-1, 1, 1, 1])
-                                .expand([-1, 1, mask_side as i64, mask_side as i64], false),
+                            &best.view([-1, 1, 1, 1]).expand([-1, 1, m, m], false),
                             false,
                         )
                         .detach()
                 });
-                let clicks = correction_points(&chosen, &target, side, rng);
+                let clicks = correction_points(&chosen, &target, &frame, rng);
                 let corrected: Vec<PromptSample> = rows
                     .iter()
                     .zip(&clicks)
@@ -599,9 +696,9 @@ impl Fitter {
                     })
                     .collect();
                 let refs: Vec<&PromptSample> = corrected.iter().collect();
-                let second = fitter.model.decode(
-                    &per_row,
-                    &prompt_tensors(&refs, Some(maps(&refs, Some(&chosen)))).to_device(device),
+                let second = decode(
+                    fitter,
+                    prompt_tensors(&refs, Some(maps(&refs, Some(&chosen)))).to_device(device),
                     false,
                 )?;
                 let (loss2, _, _) = round_loss(
@@ -653,5 +750,74 @@ impl Clock {
     }
     pub fn seconds(&self) -> f64 {
         self.0.elapsed().as_secs_f64()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::SeedableRng;
+
+    fn sample(points: Vec<(f32, f32, i64)>, bbox: Option<[f32; 4]>) -> PromptSample {
+        PromptSample {
+            points,
+            bbox,
+            target: 0,
+        }
+    }
+
+    #[test]
+    fn a_prompt_s_window_is_around_its_click_or_box_and_inside_the_grid() {
+        // 8 input px per token: a click at (100, 60) is token (12.5, 7.5).
+        let w = prompt_window(&sample(vec![(100.0, 60.0, 1)], None), 4, 48);
+        assert_eq!((w.x0, w.y0, w.w, w.h), (11, 6, 4, 4));
+        let w = prompt_window(&sample(vec![], Some([0.0, 0.0, 40.0, 40.0])), 16, 48);
+        assert_eq!((w.x0, w.y0), (0, 0), "clamped inside the grid");
+        let w = prompt_window(&sample(vec![(383.0, 383.0, 1)], None), 16, 48);
+        assert_eq!((w.x0 + w.w, w.y0 + w.h), (48, 48));
+    }
+
+    #[test]
+    fn windowed_targets_and_correction_clicks_are_in_the_window_and_the_frame() {
+        // Row 0's mask is its index map; the cut must be the window's part of it.
+        let full = Tensor::arange(2 * 16 * 16, (Kind::Float, Device::Cpu)).view([2, 1, 16, 16]);
+        let windows = [
+            TokenWindow {
+                y0: 1,
+                x0: 2,
+                h: 2,
+                w: 2,
+            },
+            TokenWindow {
+                y0: 0,
+                x0: 0,
+                h: 2,
+                w: 2,
+            },
+        ];
+        let cut = cut_to_windows(&full, &windows);
+        assert_eq!(cut.size(), [2, 1, 8, 8]);
+        assert!(
+            cut.get(0)
+                .equal(&full.get(0).narrow(1, 4, 8).narrow(2, 8, 8))
+        );
+        assert!(
+            cut.get(1)
+                .equal(&full.get(1).narrow(1, 0, 8).narrow(2, 0, 8))
+        );
+
+        // One missed pixel (target on, prediction off) at window pixel (3, 5): the correction
+        // click is there, moved by the window's offset, in input pixels (2 per mask pixel).
+        let mut truth = vec![0f32; 64];
+        truth[5 * 8 + 3] = 1.0;
+        let target = Tensor::from_slice(&truth).view([1, 1, 8, 8]);
+        let chosen = Tensor::full([1, 1, 8, 8], -1.0, (Kind::Float, Device::Cpu));
+        let frame = MaskFrame {
+            scale: 2.0,
+            offsets: vec![(16.0, 8.0)],
+        };
+        let mut rng = ChaCha8Rng::seed_from_u64(0);
+        let clicks = correction_points(&chosen, &target, &frame, &mut rng);
+        assert_eq!(clicks, [Some((16.0 + 3.5 * 2.0, 8.0 + 5.5 * 2.0, 1))]);
     }
 }
