@@ -98,10 +98,11 @@ pub struct SimSamSegmenterConfig {
     /// Mask prompts: the carried mask's weight in the dense prompt, logits inside (+) and
     /// outside (−) it, added to the box's ±2. Near the box's own 2 the band between mask and
     /// box is about neutral, so the image decides the rim: fed back frame after frame, a mask
-    /// prompted at the confident 8 shrinks. Fitted to the committed model: at 1.5, 10 feedback
-    /// steps on the object-level suite's robot frames keep IoU 0.92 (area ×0.96) and `eval
-    /// track` holds 0.988; at 2, 0.90 (area ×0.91), and `eval track` falls to 0.28 as the
-    /// answers leave the tracker's area anchor. Default 1.5.
+    /// prompted at the confident 8 shrinks (area ×0.92 in 10 steps on the object-level suite,
+    /// IoU 0.97 → 0.91) where one at 2 holds (IoU 0.98 → 0.95). The weight is fitted to the
+    /// model: 2 to `models/sim-sam` (below about 1.6 its answer is the box's), 1.5 to
+    /// `models/sim-sam-windows` (at 2 its answers shrink, area ×0.91, and `eval track` falls to
+    /// 0.28; `configs/perception-sim-sam-windows.yml`). Default 2.
     pub track_prior_logit: f32,
     /// Whole objects: a candidate this much inside a larger candidate is a part of it
     /// (default 0.7: the rim and inside of a cup, which the ego view sees from above, stick
@@ -133,7 +134,7 @@ impl Default for SimSamSegmenterConfig {
             nms_iou: 0.7,
             track_window: 1.6,
             track_input_size: 256,
-            track_prior_logit: 1.5,
+            track_prior_logit: 2.0,
             contained_fraction: 0.7,
             max_object_fraction: 0.25,
             device: DeviceChoice::Cpu,
