@@ -676,10 +676,7 @@ pub fn read_config(dir: &Path) -> Result<Config> {
 /// config (to use it, or to train on from it): every variable must be in the file with its
 /// shape, and the file must hold nothing else.
 pub fn load_weights(dir: &Path, vs: &mut nn::VarStore) -> Result<()> {
-    // Relative to the working directory, not to the pretrained-weights folder that
-    // `Checkpoint::open` resolves bare names against.
-    let file = std::path::absolute(dir.join(WEIGHTS_FILE)).unwrap_or(dir.join(WEIGHTS_FILE));
-    let checkpoint = Checkpoint::open(MODEL, &file, WEIGHTS_HINT)?;
+    let checkpoint = open_weights(dir)?;
     let unused = checkpoint.load_into(MODEL, vs)?;
     if !unused.is_empty() {
         return Err(VisionError::WeightsMismatch {
@@ -696,8 +693,14 @@ pub fn load_weights(dir: &Path, vs: &mut nn::VarStore) -> Result<()> {
 /// layers kept start trained). A shape that differs is still an error (`hidden_size` changed:
 /// nothing of the decoder would fit).
 pub fn warm_start(dir: &Path, vs: &mut nn::VarStore) -> Result<WarmStart> {
+    open_weights(dir)?.warm_start_into(MODEL, vs)
+}
+
+/// The weights file of the model folder `dir`, relative to the working directory, not to the
+/// pretrained-weights folder that `Checkpoint::open` resolves bare names against.
+fn open_weights(dir: &Path) -> Result<Checkpoint> {
     let file = std::path::absolute(dir.join(WEIGHTS_FILE)).unwrap_or(dir.join(WEIGHTS_FILE));
-    Checkpoint::open(MODEL, &file, WEIGHTS_HINT)?.warm_start_into(MODEL, vs)
+    Checkpoint::open(MODEL, &file, WEIGHTS_HINT)
 }
 
 /// An image as the model takes it: longer side `image_size`, normalised, padded (SAM's
