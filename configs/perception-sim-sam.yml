@@ -1,5 +1,5 @@
 # Grounding with the project's learned segmenter, SimSam (models/sim-sam, trained on the simulator
-# by `gaze2act train segmenter --config configs/train-segmenter.yml`), and sparse learned matches
+# by `gaze2act train segmenter` in three stages: models/README.md), and sparse learned matches
 # (xfeat, as configs/perception-xfeat.yml). SimSam gives the ego click's masks and the robot
 # frame's candidates (SAM's automatic mask generator), and reshapes tracked masks each frame.
 # Every key: crates/perception/src/grounding/config.rs and crates/perception/src/segment/sim_sam.rs.

@@ -6,7 +6,7 @@
 #
 #   ./scripts/accuracy-gate.sh [OUT_DIR]     (default $XDG_CACHE_HOME/gaze2act/gate)
 #
-# Cases are deterministic (fixed seeds) and regenerated only when missing.
+# Cases are deterministic (fixed seeds) and regenerated only when missing or made otherwise.
 set -euo pipefail
 source "$(dirname "${BASH_SOURCE[0]}")/env.sh"
 cd "$GAZE2ACT_ROOT"
@@ -26,16 +26,16 @@ photos+=("$GAZE2ACT_DEPS/fixtures/middlebury/motorcycle_left.png")
 GATES=(
   "homography|--homography ${photos[*]} --rotations 0,90,180 --pairs-per-image 1 --points 4 --seed 7|configs/perception-xfeat.yml|--min within_5px=@HOMOGRAPHY_MIN@"
   "stereo|--stereo $GAZE2ACT_DEPS/fixtures/middlebury --points 30 --seed 7|configs/perception-xfeat.yml|--min within_5px=@STEREO_MIN@"
-  "object-level|--suite configs/eval/object-level.yml --limit 9|configs/perception.yml|--min intent=@OBJECT_MIN@"
-  "object-level+sim-sam|--suite configs/eval/object-level.yml --limit 9|configs/perception-sim-sam.yml|--min intent=@SIMSAM_OBJECT_MIN@"
+  "object-level|--suite configs/eval/object-level.yml --limit 27|configs/perception.yml|--min intent=@OBJECT_MIN@"
+  "object-level+sim-sam|--suite configs/eval/object-level.yml --limit 27|configs/perception-sim-sam.yml|--min intent=@SIMSAM_OBJECT_MIN@"
 )
 # A gate named `CASES+variant` grounds the cases of gate `CASES` with another config.
 # Floors: what this code measured on exactly these cases (2-core CPU; configs/eval/README.md,
 # "The accuracy gate"), minus a margin of about 3 cases per gate.
 HOMOGRAPHY_MIN=0.91   # measured 36/36 = 1.000 of points within 5 px (xfeat)
 STEREO_MIN=0.73       # measured 25/30 = 0.833 within 5 px (xfeat)
-OBJECT_MIN=0.55       # measured 7/9 = 0.778 intent (weight-free default), margin 2 cases
-SIMSAM_OBJECT_MIN=0.55  # measured 7/9 = 0.778 intent (the learned segmenter), margin 2 cases
+OBJECT_MIN=0.62       # measured 20/27 = 0.741 intent (weight-free default)
+SIMSAM_OBJECT_MIN=0.44  # measured 15/27 = 0.556 intent (the learned segmenter)
 
 failed=0
 for gate in "${GATES[@]}"; do
@@ -45,11 +45,13 @@ for gate in "${GATES[@]}"; do
   bounds="${bounds//@OBJECT_MIN@/$OBJECT_MIN}"
   bounds="${bounds//@SIMSAM_OBJECT_MIN@/$SIMSAM_OBJECT_MIN}"
   dir="$OUT/${name%%+*}"
-  if [ ! -s "$dir/cases.jsonl" ]; then
+  # The cases are remade when missing or made by other arguments (`made-by` records them).
+  if [ ! -s "$dir/cases.jsonl" ] || [ "$(cat "$dir/made-by" 2>/dev/null)" != "$make" ]; then
     rm -rf "$dir"
     log "$name: generating cases"
     # shellcheck disable=SC2086  # `make` is a word list by design
     "$G2A" eval cases $make --out "$dir" > /dev/null
+    printf '%s' "$make" > "$dir/made-by"
   fi
   rm -rf "$dir/pred"
   mkdir -p "$dir/pred"
@@ -62,7 +64,7 @@ for gate in "${GATES[@]}"; do
 done
 
 # Tracking: the 10 s episode of the hand reaching cup A (eval track's default scene), the
-# learned segmenter reshaping the mask each frame. Measured median IoU 0.963; the mask prompt
+# learned segmenter reshaping the mask each frame. Measured median IoU 0.988; the mask prompt
 # that compounded its own answers (before track_prior_logit) reached 0.756.
 TRACK_MIN=0.85
 log "track: eval track --config configs/perception-sim-sam.yml --min-median $TRACK_MIN"

@@ -38,10 +38,11 @@ fn segmenter() -> SimSamSegmenter {
 }
 
 // Floors under what the committed model measured on this frame (the test prints it; worst
-// object: click 0.45, candidate at the default floors 0.74, mask prompt 0.97): a retrained
-// model or a changed automatic mode below them is worse than the one shipped. The frame is
-// 320×240, so the click window is upsampled 3.5× and the automatic mode's zoom is 1.8×.
-const CLICK_FLOOR: f32 = 0.35;
+// object: click 0.77, whole-object candidate at the defaults 0.66, mask prompt 0.93, fed back
+// 0.93): a retrained model or a changed automatic mode below them is worse than the one
+// shipped. The frame is 320×240, so the click window is upsampled 3.5× and the automatic
+// mode's zoom is 1.8×.
+const CLICK_FLOOR: f32 = 0.6;
 const CANDIDATE_FLOOR: f32 = 0.6;
 const TRACK_FLOOR: f32 = 0.9;
 const FED_BACK_FLOOR: f32 = 0.85;
@@ -114,28 +115,43 @@ fn automatic_masks_are_well_formed_and_the_tracker_prompt_stays_on_the_object() 
     })
     .expect("model");
     let refined = refining.candidates(&image).expect("candidates");
-    // The faster grid: clicks inside earlier answers skipped.
-    let skipping = SimSamSegmenter::new(&SimSamSegmenterConfig {
-        skip_covered_clicks: true,
+    // SAM's own grid (16 × 16, every click decoded) and the default grid with cut answers
+    // decoded again in moved windows.
+    let every_click = SimSamSegmenter::new(&SimSamSegmenterConfig {
+        points_per_side: 16,
+        square_spacing: false,
+        skip_covered_clicks: false,
         ..SimSamSegmenterConfig::default()
     })
     .expect("model");
-    let skipped = skipping.candidates(&image).expect("candidates");
+    let full_grid = every_click.candidates(&image).expect("candidates");
+    let recentring = SimSamSegmenter::new(&SimSamSegmenterConfig {
+        recentre_cut_answers: true,
+        ..SimSamSegmenterConfig::default()
+    })
+    .expect("model");
+    let recentred = recentring.candidates(&image).expect("candidates");
     let s = segmenter();
     for name in OBJECTS {
         let gt = truth(name);
         let iou = best_iou(&found.candidates, &gt);
         let again_refined = best_iou(&refined, &gt);
-        let fewer_clicks = best_iou(&skipped, &gt);
+        let every = best_iou(&full_grid, &gt);
+        let moved = best_iou(&recentred, &gt);
         eprintln!(
-            "{name}: refined candidate IoU {again_refined:.3}, skipping covered clicks \
-             {fewer_clicks:.3}"
+            "{name}: candidate IoU {iou:.3}, refined {again_refined:.3}, every click of \
+             16 × 16 {every:.3}, cut answers recentred {moved:.3}"
         );
-        assert!(
-            again_refined >= CANDIDATE_FLOOR && fewer_clicks >= CANDIDATE_FLOOR,
-            "{name}: best refined candidate IoU {again_refined:.3}, skipping covered clicks \
-             {fewer_clicks:.3}"
-        );
+        for (variant, iou) in [
+            ("refined", again_refined),
+            ("every click of 16 × 16", every),
+            ("cut answers recentred", moved),
+        ] {
+            assert!(
+                iou >= CANDIDATE_FLOOR,
+                "{name}: best candidate IoU {iou:.3} ({variant})"
+            );
+        }
         let object = best_iou(&found.objects, &gt);
         // The mask prompt: given the true mask, the answer stays on the object.
         let again = s

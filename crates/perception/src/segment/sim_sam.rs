@@ -52,8 +52,14 @@ pub struct SimSamSegmenterConfig {
     pub point_input_size: usize,
     /// Point-prompt masks with a lower predicted IoU are dropped (the best one never). Default 0.5.
     pub min_predicted_iou: f32,
-    /// Automatic mode: clicks per image side (a `n × n` grid). Default 16.
+    /// Automatic mode: clicks per image side (a `n × n` grid; see `square_spacing`). Default
+    /// 20.
     pub points_per_side: usize,
+    /// Automatic mode: `points_per_side` clicks along the image's longer side only, and as
+    /// many along the shorter side as keep the clicks equally far apart both ways (20 × 15 on a
+    /// 4:3 frame instead of 20 × 20: a quarter fewer clicks, none closer than along the long
+    /// side). Default true.
+    pub square_spacing: bool,
     /// Automatic mode: clicks decoded together. Default 16 (larger batches are slower on a
     /// CPU: their activations leave the cache).
     pub points_per_batch: usize,
@@ -69,10 +75,17 @@ pub struct SimSamSegmenterConfig {
     /// Automatic mode, for speed: the grid is decoded coarse clicks first (every other row
     /// and column), and a later click is not decoded where earlier clicks' finest stable
     /// answers already cover it (it would answer the same masks): one whole answer, or two
-    /// answers that their window cuts (surfaces, which may swallow a small object). About a
-    /// third fewer clicks and a quarter less time, at the cost of a small object now and then.
-    /// Default false.
+    /// answers that their window cuts (surfaces, which may swallow a small object). With the
+    /// default 20 × 15 grid about 140 of the 300 clicks are decoded, and the object-level
+    /// suites find as many objects as with every click of SAM's 16 × 16 (README, "Learned
+    /// segmentation"). Default true.
     pub skip_covered_clicks: bool,
+    /// Automatic mode: an answer that its window's edge cuts on one side only (per axis) is
+    /// part of an object that may still fit a window: its click is decoded once more in the
+    /// window moved that way (the visible part's far edge one token inside it), and kept if
+    /// that window holds it whole. Recovers objects near the window's size (bowls) whose
+    /// centres no click lands near. Default false.
+    pub recentre_cut_answers: bool,
     /// Automatic mode: each mask that survives NMS is prompted once more with its click, its
     /// box and itself (SAM's iterative refinement), in the same window. Default false.
     pub refine_candidates: bool,
@@ -99,10 +112,10 @@ pub struct SimSamSegmenterConfig {
     /// outside (−) it, added to the box's ±2. Near the box's own 2 the band between mask and
     /// box is about neutral, so the image decides the rim: fed back frame after frame, a mask
     /// prompted at the confident 8 shrinks (area ×0.92 in 10 steps on the object-level suite,
-    /// IoU 0.97 → 0.91) where one at 2 holds (IoU 0.98 → 0.95). The weight is fitted to the
-    /// model: 2 to `models/sim-sam` (below about 1.6 its answer is the box's), 1.5 to
-    /// `models/sim-sam-windows` (at 2 its answers shrink, area ×0.91, and `eval track` falls to
-    /// 0.28; `configs/perception-sim-sam-windows.yml`). Default 2.
+    /// IoU 0.97 → 0.91) where one near the box's weight holds. The weight is fitted to the
+    /// model: 1.5 to the committed `models/sim-sam` (10 steps: IoU 0.92, area ×0.96; at 2 its
+    /// answers shrink, area ×0.91, and `eval track` falls to 0.28); the second training
+    /// stage's model held at 2 (below about 1.6 its answer was the box's). Default 1.5.
     pub track_prior_logit: f32,
     /// Whole objects: a candidate this much inside a larger candidate is a part of it
     /// (default 0.7: the rim and inside of a cup, which the ego view sees from above, stick
@@ -121,11 +134,13 @@ impl Default for SimSamSegmenterConfig {
             point_window: 0.45,
             point_input_size: 320,
             min_predicted_iou: 0.5,
-            points_per_side: 16,
+            points_per_side: 20,
+            square_spacing: true,
             points_per_batch: 16,
             decoder_window: 16,
             automatic_input_size: 576,
-            skip_covered_clicks: false,
+            skip_covered_clicks: true,
+            recentre_cut_answers: false,
             refine_candidates: false,
             pred_iou_threshold: 0.0,
             stability_threshold: 0.6,
@@ -134,7 +149,7 @@ impl Default for SimSamSegmenterConfig {
             nms_iou: 0.7,
             track_window: 1.6,
             track_input_size: 256,
-            track_prior_logit: 2.0,
+            track_prior_logit: 1.5,
             contained_fraction: 0.7,
             max_object_fraction: 0.25,
             device: DeviceChoice::Cpu,
@@ -453,31 +468,32 @@ impl SimSamSegmenter {
             s => s as i64,
         }
         .min(model.config().grid() as i64);
-        let n = self.config.points_per_side;
+        let (cols, rows) = grid_shape(
+            self.config.points_per_side,
+            self.config.square_spacing,
+            (rw, rh),
+        );
         let click = |c: usize, r: usize| {
             [
-                (c as f32 + 0.5) / n as f32 * rw as f32,
-                (r as f32 + 0.5) / n as f32 * rh as f32,
+                (c as f32 + 0.5) / cols as f32 * rw as f32,
+                (r as f32 + 0.5) / rows as f32 * rh as f32,
             ]
         };
-        let coarse = |c: usize, r: usize| c.is_multiple_of(2) && r.is_multiple_of(2);
-        let order = (0..n * n).map(|i| (i % n, i / n));
-        let clicks: Vec<[f32; 2]> = if self.config.skip_covered_clicks {
-            let (first, rest): (Vec<_>, Vec<_>) = order.partition(|&(c, r)| coarse(c, r));
-            first
-                .into_iter()
-                .chain(rest)
-                .map(|(c, r)| click(c, r))
-                .collect()
-        } else {
-            order.map(|(c, r)| click(c, r)).collect()
-        };
+        let mut order: Vec<(usize, usize)> =
+            (0..cols * rows).map(|i| (i % cols, i / cols)).collect();
+        if self.config.skip_covered_clicks {
+            // Every other row and column first: the coarse clicks find what the rest may skip.
+            let coarse = |&(c, r): &(usize, usize)| c.is_multiple_of(2) && r.is_multiple_of(2);
+            order.sort_by_key(|p| !coarse(p));
+        }
+        let clicks: Vec<[f32; 2]> = order.into_iter().map(|(c, r)| click(c, r)).collect();
         let mut covered = self
             .config
             .skip_covered_clicks
             .then(|| Coverage::new(4 * grid as usize));
         let mut patches = Vec::new();
         let mut decoded = 0;
+        let mut moved = self.config.recentre_cut_answers.then(Vec::new);
         let mut next = clicks.into_iter();
         loop {
             let chunk: Vec<[f32; 2]> = next
@@ -497,11 +513,27 @@ impl SimSamSegmenter {
                     prior: None,
                 })
                 .collect();
-            let answers =
-                self.decode_patches(model, embedding, &prompts, true, valid, covered.as_mut())?;
+            let answers = self.decode_patches(
+                model,
+                embedding,
+                &prompts,
+                true,
+                valid,
+                covered.as_mut(),
+                moved.as_mut(),
+            )?;
             patches.extend(answers.into_iter().map(|(_, p)| p));
         }
-        tracing::debug!("sim_sam automatic: {decoded} of {} clicks decoded", n * n);
+        let moved = moved.map(distinct_windows).unwrap_or_default();
+        for chunk in moved.chunks(self.config.points_per_batch) {
+            let answers = self.decode_patches(model, embedding, chunk, true, valid, None, None)?;
+            patches.extend(answers.into_iter().map(|(_, p)| p));
+        }
+        tracing::debug!(
+            "sim_sam automatic: {decoded} of {} clicks decoded, {} again in moved windows",
+            cols * rows,
+            moved.len()
+        );
         Ok(patches)
     }
 
@@ -531,7 +563,8 @@ impl SimSamSegmenter {
                     prior: Some((&p.logits, p.input_box())),
                 })
                 .collect();
-            let answers = self.decode_patches(model, embedding, &prompts, false, valid, None)?;
+            let answers =
+                self.decode_patches(model, embedding, &prompts, false, valid, None, None)?;
             drop(prompts);
             // One answer per prompt at most (single-mask output), in the prompts' order.
             let mut answers = answers.into_iter().peekable();
@@ -551,7 +584,10 @@ impl SimSamSegmenter {
     /// Decodes `prompts` in their windows (one size) and keeps the answers that pass the
     /// predicted-IoU and stability floors and that their window's edge does not cut, each
     /// with the index of its prompt. With `covered`, each prompt's finest stable answer votes
-    /// there: twice when whole, once when its window cuts it.
+    /// there: twice when whole, once when its window cuts it. With `moved`, each answer cut
+    /// on one side per axis adds its click in the window moved that way
+    /// ([`SimSamSegmenterConfig::recentre_cut_answers`]).
+    #[allow(clippy::too_many_arguments)]
     fn decode_patches(
         &self,
         model: &SimSam,
@@ -560,6 +596,7 @@ impl SimSamSegmenter {
         multimask: bool,
         valid: (i64, i64),
         mut covered: Option<&mut Coverage>,
+        mut moved: Option<&mut Vec<WindowPrompt<'static>>>,
     ) -> Result<Vec<(usize, Patch)>, PerceptionError> {
         let err = |e| PerceptionError::backend(NAME, e);
         let config = model.config();
@@ -604,7 +641,17 @@ impl SimSamSegmenter {
                     continue;
                 }
                 let mask = &bits[at * pixels..(at + 1) * pixels];
-                let cut = cut_by_window(mask, h as usize, w as usize, &prompt.window, valid);
+                let sides = CutSides::of(mask, h as usize, w as usize, &prompt.window, valid);
+                let cut = sides.any();
+                if let (true, Some(out)) = (cut, moved.as_deref_mut()) {
+                    out.extend(sides.moved(mask, w as usize, &prompt.window, valid).map(
+                        |window| WindowPrompt {
+                            click: prompt.click,
+                            window,
+                            prior: None,
+                        },
+                    ));
+                }
                 if covered.is_some() {
                     let area = mask.iter().filter(|b| **b).count();
                     if area > 0 && finest.is_none_or(|(a, _, _)| area < a) {
@@ -719,21 +766,97 @@ fn stability(logits: &Tensor, offset: f64) -> Tensor {
     hi / lo.clamp_min(1.0)
 }
 
-/// Whether the window's edge cuts the mask `bits` (`h × w`): it reaches an edge of the window
-/// that is not the image's. Such an answer is a piece of something larger than the window.
-fn cut_by_window(
-    bits: &[bool],
-    h: usize,
-    w: usize,
-    window: &TokenWindow,
-    valid: (i64, i64),
-) -> bool {
-    let row = |y: usize| (0..w).any(|x| bits[y * w + x]);
-    let col = |x: usize| (0..h).any(|y| bits[y * w + x]);
-    (window.y0 > 0 && row(0))
-        || (window.x0 > 0 && col(0))
-        || (window.y0 + window.h < valid.0 && row(h - 1))
-        || (window.x0 + window.w < valid.1 && col(w - 1))
+/// The automatic grid's clicks per row and per column on an image of `(width, height)`: `n`
+/// each way, or with `square` `n` along the longer side and as many along the shorter as keep
+/// the spacing equal.
+fn grid_shape(n: usize, square: bool, (width, height): (usize, usize)) -> (usize, usize) {
+    if !square || width == height {
+        return (n, n);
+    }
+    let shorter =
+        |long: usize, short: usize| ((n * short) as f64 / long as f64).round().max(1.0) as usize;
+    if width > height {
+        (n, shorter(width, height))
+    } else {
+        (shorter(height, width), n)
+    }
+}
+
+/// Which edges of its window cut a mask: those it reaches that are not the image's. A cut
+/// answer is a piece of something larger than the window.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+struct CutSides {
+    top: bool,
+    bottom: bool,
+    left: bool,
+    right: bool,
+}
+
+impl CutSides {
+    /// The cut edges of the mask `bits` (`h × w`) decoded in `window`.
+    fn of(bits: &[bool], h: usize, w: usize, window: &TokenWindow, valid: (i64, i64)) -> Self {
+        let row = |y: usize| (0..w).any(|x| bits[y * w + x]);
+        let col = |x: usize| (0..h).any(|y| bits[y * w + x]);
+        Self {
+            top: window.y0 > 0 && row(0),
+            left: window.x0 > 0 && col(0),
+            bottom: window.y0 + window.h < valid.0 && row(h - 1),
+            right: window.x0 + window.w < valid.1 && col(w - 1),
+        }
+    }
+
+    fn any(&self) -> bool {
+        self.top || self.bottom || self.left || self.right
+    }
+
+    /// The window moved towards the cut edges, so that the mask's part on the far side stays
+    /// one token inside it; `None` when a cut crosses the window both ways on an axis (it is
+    /// larger than any window) or the image's edge leaves nowhere to move.
+    fn moved(
+        &self,
+        bits: &[bool],
+        w: usize,
+        window: &TokenWindow,
+        valid: (i64, i64),
+    ) -> Option<TokenWindow> {
+        if (self.top && self.bottom) || (self.left && self.right) {
+            return None;
+        }
+        let (mut rows, mut cols) = ((usize::MAX, 0), (usize::MAX, 0));
+        for (i, _) in bits.iter().enumerate().filter(|(_, b)| **b) {
+            rows = (rows.0.min(i / w), rows.1.max(i / w + 1));
+            cols = (cols.0.min(i % w), cols.1.max(i % w + 1));
+        }
+        // Mask pixels to tokens (4 per token), then the new start along one axis.
+        let start = |start: i64, len: i64, span: (usize, usize), low: bool, high: bool, n: i64| {
+            let shift = if low {
+                // Keep the far (high) end one token inside: start = far end + 1 − len.
+                (span.1.div_ceil(4) as i64 + 1 - len).min(0)
+            } else if high {
+                (span.0 as i64 / 4 - 1).max(0)
+            } else {
+                0
+            };
+            (start + shift).clamp(0, n - len)
+        };
+        let y0 = start(window.y0, window.h, rows, self.top, self.bottom, valid.0);
+        let x0 = start(window.x0, window.w, cols, self.left, self.right, valid.1);
+        (y0 != window.y0 || x0 != window.x0).then_some(TokenWindow { y0, x0, ..*window })
+    }
+}
+
+/// The moved windows once each: a window within a token of one already listed is dropped.
+fn distinct_windows(prompts: Vec<WindowPrompt<'static>>) -> Vec<WindowPrompt<'static>> {
+    let mut kept: Vec<WindowPrompt> = Vec::with_capacity(prompts.len());
+    for p in prompts {
+        let near = |k: &WindowPrompt| {
+            (k.window.y0 - p.window.y0).abs() <= 1 && (k.window.x0 - p.window.x0).abs() <= 1
+        };
+        if !kept.iter().any(near) {
+            kept.push(p);
+        }
+    }
+    kept
 }
 
 /// Greedy NMS, best score first, on the low-resolution masks.
@@ -947,5 +1070,97 @@ impl Segmenter for SimSamSegmenter {
         })?;
         let mask = self.to_mask(&logits, &pre)?.placed(w, h, x0, y0);
         Ok((!mask.is_empty()).then_some(mask))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_square_spaced_grid_has_fewer_rows_on_a_landscape_frame() {
+        assert_eq!(grid_shape(16, false, (576, 432)), (16, 16));
+        assert_eq!(grid_shape(16, true, (576, 432)), (16, 12));
+        assert_eq!(grid_shape(20, true, (576, 432)), (20, 15));
+        assert_eq!(grid_shape(20, true, (432, 576)), (15, 20));
+        assert_eq!(grid_shape(3, true, (1000, 10)), (3, 1));
+    }
+
+    /// A `side × side`-token window's mask (4 pixels per token) set inside the pixel box
+    /// `[y0, y1) × [x0, x1)`.
+    fn mask(side: usize, (y0, y1): (usize, usize), (x0, x1): (usize, usize)) -> Vec<bool> {
+        let m = 4 * side;
+        (0..m * m)
+            .map(|i| (y0..y1).contains(&(i / m)) && (x0..x1).contains(&(i % m)))
+            .collect()
+    }
+
+    #[test]
+    fn a_window_moves_towards_the_side_that_cuts_its_answer() {
+        let valid = (54, 72);
+        let window = TokenWindow {
+            y0: 10,
+            x0: 20,
+            h: 16,
+            w: 16,
+        };
+        // Cut by the top edge only, the mask's bottom at pixel 40 (token 10): the window moves
+        // up until that bottom is one token inside it.
+        let top = mask(16, (0, 40), (20, 30));
+        let sides = CutSides::of(&top, 64, 64, &window, valid);
+        assert_eq!(
+            sides,
+            CutSides {
+                top: true,
+                bottom: false,
+                left: false,
+                right: false
+            }
+        );
+        let moved = sides.moved(&top, 64, &window, valid).expect("moved");
+        assert_eq!(
+            (moved.y0, moved.x0, moved.h, moved.w),
+            (10 + 11 - 16, 20, 16, 16)
+        );
+        // Cut on the right, from pixel 44 (token 11): it moves right to start a token before.
+        let right = mask(16, (20, 30), (44, 64));
+        let sides = CutSides::of(&right, 64, 64, &window, valid);
+        assert!(sides.right && !sides.left && !sides.top && !sides.bottom);
+        let moved = sides.moved(&right, 64, &window, valid).expect("moved");
+        assert_eq!((moved.y0, moved.x0), (10, 20 + 10));
+        // Cut both ways on an axis: larger than any window, nowhere to move.
+        let across = mask(16, (0, 64), (20, 30));
+        let sides = CutSides::of(&across, 64, 64, &window, valid);
+        assert!(sides.top && sides.bottom);
+        assert!(sides.moved(&across, 64, &window, valid).is_none());
+        // The image's own edge is not a cut, and a move stops at it.
+        let corner = TokenWindow {
+            y0: 0,
+            x0: 0,
+            ..window
+        };
+        let at_edge = mask(16, (0, 40), (0, 10));
+        assert!(!CutSides::of(&at_edge, 64, 64, &corner, valid).any());
+        let near_edge = TokenWindow { y0: 2, ..window };
+        let sides = CutSides::of(&top, 64, 64, &near_edge, valid);
+        let moved = sides.moved(&top, 64, &near_edge, valid).expect("moved");
+        assert_eq!(moved.y0, 0);
+    }
+
+    #[test]
+    fn moved_windows_within_a_token_of_another_are_decoded_once() {
+        let at = |y0, x0| WindowPrompt {
+            click: [0.0, 0.0],
+            window: TokenWindow {
+                y0,
+                x0,
+                h: 16,
+                w: 16,
+            },
+            prior: None,
+        };
+        let kept = distinct_windows(vec![at(5, 5), at(6, 4), at(7, 5), at(5, 5)]);
+        let corners: Vec<(i64, i64)> = kept.iter().map(|p| (p.window.y0, p.window.x0)).collect();
+        assert_eq!(corners, vec![(5, 5), (7, 5)]);
     }
 }
