@@ -357,13 +357,13 @@ fn labelled_real_photos_make_cases_the_learned_segmenter_scores() -> Result<()> 
     let report: Value = serde_json::from_slice(&report.stdout)?;
     assert_eq!(report["segmenter"], "sim_sam");
     assert_eq!(report["overall"]["errors"], 0);
-    // The shipped model measured a median click IoU of 0.38 and a candidate of IoU ≥ 0.5 for
+    // The shipped model measured a median click IoU of 0.52 and a candidate of IoU ≥ 0.5 for
     // 2 of the 6 objects on these photos (README, "Learned segmentation"); the floors leave
     // room for another CPU's rounding at the 0.5 edge.
     let ego = report["overall"]["ego_best_iou_median"]
         .as_f64()
         .expect("ego IoU");
-    assert!(ego > 0.3, "real-photo click IoU median {ego}");
+    assert!(ego > 0.42, "real-photo click IoU median {ego}");
     let found = report["overall"]["candidate_at_05"]
         .as_f64()
         .expect("candidate fraction");
