@@ -63,6 +63,9 @@ nodes:
       trigger: { source: voice-trigger/trigger, queue_size: 10, queue_policy: backpressure }
     outputs: [targets]
     env:
+      # libtorch's OpenMP threads sleep when idle instead of spinning, so the
+      # torch nodes sharing a small CPU leave it to each other (docs/ARCHITECTURE.md).
+      OMP_WAIT_POLICY: PASSIVE
       CONFIG: configs/perception.yml
 
   - id: mask-tracker
@@ -73,6 +76,7 @@ nodes:
       trigger: { source: voice-trigger/trigger, queue_size: 10, queue_policy: backpressure }
     outputs: [tracked_targets]
     env:
+      OMP_WAIT_POLICY: PASSIVE
       CONFIG: configs/perception.yml
       SYNC_TIMEOUT_S: "5"
 
@@ -83,6 +87,7 @@ nodes:
       targets: { source: mask-tracker/tracked_targets, queue_size: 100, queue_policy: backpressure }
     outputs: [prompted_image]
     env:
+      OMP_WAIT_POLICY: PASSIVE
       CONFIG: configs/perception.yml
       FRAME_BUFFER: "100"
 
@@ -95,6 +100,7 @@ nodes:
       tick: dora/timer/millis/100
     outputs: [action_chunk]
     env:
+      OMP_WAIT_POLICY: PASSIVE
       CHECKPOINT: models/sim-reach/checkpoint
       INSTRUCTION: handover the outlined object
 

@@ -43,6 +43,9 @@ nodes:
       trigger: { source: replayer/trigger, queue_size: 100, queue_policy: backpressure }
     outputs: [targets]
     env:
+      # libtorch's OpenMP threads sleep when idle instead of spinning, so the
+      # torch nodes sharing a small CPU leave it to each other (docs/ARCHITECTURE.md).
+      OMP_WAIT_POLICY: PASSIVE
       CONFIG: perception.yml
 
   - id: mask-tracker
@@ -53,6 +56,7 @@ nodes:
       trigger: { source: replayer/trigger, queue_size: 100, queue_policy: backpressure }
     outputs: [tracked_targets]
     env:
+      OMP_WAIT_POLICY: PASSIVE
       CONFIG: perception.yml
 
   - id: prompt-renderer
@@ -62,6 +66,7 @@ nodes:
       targets: { source: mask-tracker/tracked_targets, queue_size: 1000, queue_policy: backpressure }
     outputs: [prompted_image]
     env:
+      OMP_WAIT_POLICY: PASSIVE
       CONFIG: perception.yml
       FRAME_BUFFER: "300"      # the tracker may be this many frames behind the camera
 
@@ -76,6 +81,7 @@ nodes:
       tick: dora/timer/millis/100
     outputs: [action_chunk]
     env:
+      OMP_WAIT_POLICY: PASSIVE
       CHECKPOINT: ../models/sim-reach/checkpoint
       INSTRUCTION: reach for the outlined cup
 

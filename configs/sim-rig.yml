@@ -49,6 +49,9 @@ nodes:
       trigger: { source: sim-scene/trigger, queue_size: 10, queue_policy: backpressure }
     outputs: [targets]
     env:
+      # libtorch's OpenMP threads sleep when idle instead of spinning, so the
+      # torch nodes sharing a small CPU leave it to each other (docs/ARCHITECTURE.md).
+      OMP_WAIT_POLICY: PASSIVE
       CONFIG: perception.yml
 
   - id: mask-tracker
@@ -60,6 +63,7 @@ nodes:
       trigger: { source: sim-scene/trigger, queue_size: 10, queue_policy: backpressure }
     outputs: [tracked_targets]
     env:
+      OMP_WAIT_POLICY: PASSIVE
       CONFIG: perception.yml
       SYNC_TIMEOUT_S: "5"
 
@@ -70,6 +74,7 @@ nodes:
       targets: { source: mask-tracker/tracked_targets, queue_size: 100, queue_policy: backpressure }
     outputs: [prompted_image]
     env:
+      OMP_WAIT_POLICY: PASSIVE
       CONFIG: perception.yml
       FRAME_BUFFER: "100"
 
@@ -82,6 +87,7 @@ nodes:
       tick: dora/timer/millis/100
     outputs: [action_chunk]
     env:
+      OMP_WAIT_POLICY: PASSIVE
       CHECKPOINT: ../models/sim-reach/checkpoint
       INSTRUCTION: reach for the outlined cup
 
