@@ -233,22 +233,16 @@ impl Patch {
         bits: Vec<bool>,
     ) -> Option<Self> {
         let (y0, x0, _, w) = window_rect(&window);
-        let (mut rows, mut cols, mut area) = ((usize::MAX, 0), (usize::MAX, 0), 0);
-        for (i, _) in bits.iter().enumerate().filter(|(_, b)| **b) {
-            let (y, x) = (y0 + i / w, x0 + i % w);
-            rows = (rows.0.min(y), rows.1.max(y + 1));
-            cols = (cols.0.min(x), cols.1.max(x + 1));
-            area += 1;
-        }
-        (area > 0).then_some(Patch {
+        let (rows, cols, area) = mask_bounds(&bits, w)?;
+        Some(Patch {
             score,
             click,
             window,
             logits,
             bits,
             area,
-            rows,
-            cols,
+            rows: (y0 + rows.0, y0 + rows.1),
+            cols: (x0 + cols.0, x0 + cols.1),
         })
     }
 
@@ -782,6 +776,20 @@ fn grid_shape(n: usize, square: bool, (width, height): (usize, usize)) -> (usize
     }
 }
 
+/// A mask's rows `[y0, y1)`, columns `[x0, x1)` and area.
+type Bounds = ((usize, usize), (usize, usize), usize);
+
+/// The bounds of a row-major mask `w` wide; `None` when it is empty.
+fn mask_bounds(bits: &[bool], w: usize) -> Option<Bounds> {
+    let (mut rows, mut cols, mut area) = ((usize::MAX, 0), (usize::MAX, 0), 0);
+    for (i, _) in bits.iter().enumerate().filter(|(_, b)| **b) {
+        rows = (rows.0.min(i / w), rows.1.max(i / w + 1));
+        cols = (cols.0.min(i % w), cols.1.max(i % w + 1));
+        area += 1;
+    }
+    (area > 0).then_some((rows, cols, area))
+}
+
 /// Which edges of its window cut a mask: those it reaches that are not the image's. A cut
 /// answer is a piece of something larger than the window.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -811,7 +819,7 @@ impl CutSides {
 
     /// The window moved towards the cut edges, so that the mask's part on the far side stays
     /// one token inside it; `None` when a cut crosses the window both ways on an axis (it is
-    /// larger than any window) or the image's edge leaves nowhere to move.
+    /// larger than any window), the image's edge leaves nowhere to move, or the mask is empty.
     fn moved(
         &self,
         bits: &[bool],
@@ -822,11 +830,7 @@ impl CutSides {
         if (self.top && self.bottom) || (self.left && self.right) {
             return None;
         }
-        let (mut rows, mut cols) = ((usize::MAX, 0), (usize::MAX, 0));
-        for (i, _) in bits.iter().enumerate().filter(|(_, b)| **b) {
-            rows = (rows.0.min(i / w), rows.1.max(i / w + 1));
-            cols = (cols.0.min(i % w), cols.1.max(i % w + 1));
-        }
+        let (rows, cols, _) = mask_bounds(bits, w)?;
         // Mask pixels to tokens (4 per token), then the new start along one axis.
         let start = |start: i64, len: i64, span: (usize, usize), low: bool, high: bool, n: i64| {
             let shift = if low {
