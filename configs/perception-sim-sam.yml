@@ -7,6 +7,11 @@ grounding:
   features: { backend: handcrafted }
   segmenter: { backend: sim_sam, model: models/sim-sam }
   matcher: { backend: xfeat }
+  # SimSam's click is the better outline of a small gazed object than an automatic mask that
+  # merged it with a neighbour (a fruit touching its plate): object-level selection 38 → 40 of
+  # 56, second draw 37 → 37. Graph's click is not (38 → 37, 34 → 33), so its default stays 0.
+  scene: { click_merge_ratio: 2.0 }
+
 fixation:
   max_velocity_px_s: 400   # ego px/s; faster samples are saccades
   min_duration_s: 0.1      # a fixation lasts at least this long

@@ -153,6 +153,10 @@ pub struct SceneConfig {
     pub max_ego_objects: usize,
     /// A gaze this close (ego pixels) to an object's outline still selects it. Default 4.
     pub gaze_slack_px: f32,
+    /// The point prompt's answer at the gaze stands for the gazed object also when the whole
+    /// objects holding the gaze are more than this many times its area (a fruit merged with
+    /// the plate it touches). 0 keeps it for when no whole object holds the gaze. Default 0.
+    pub click_merge_ratio: f32,
     /// Weight of the colour histogram against the feature cosine in object similarity.
     /// Default 0.5.
     pub colour_weight: f32,
@@ -234,6 +238,7 @@ impl Default for SceneConfig {
             ego_cells_across: 6.0,
             max_ego_objects: 10,
             gaze_slack_px: 4.0,
+            click_merge_ratio: 0.0,
             colour_weight: 0.5,
             colour_side_px: 16,
             hypothesis_margin: 0.5,

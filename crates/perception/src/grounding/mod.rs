@@ -234,6 +234,19 @@ impl Grounder {
         &self.config
     }
 
+    /// A grounder whose segmenter is `segmenter` rather than the configured one (tests script
+    /// what the segmenter answers).
+    #[cfg(test)]
+    pub(crate) fn with_segmenter(
+        config: GroundingConfig,
+        segmenter: Box<dyn Segmenter>,
+    ) -> Result<Self, PerceptionError> {
+        Ok(Self {
+            segmenter,
+            ..Self::new(config)?
+        })
+    }
+
     /// Features and candidates of a robot frame (reusable for several gaze points).
     pub fn prepare_robot(&self, robot: &RgbImage) -> Result<RobotView, PerceptionError> {
         self.describe_robot(robot, image::imageops::grayscale(robot), Candidates::All)

@@ -558,12 +558,15 @@ fn describe_ego_objects(
     // would otherwise count twice as context. The finer one stays (a coarse one may have swallowed a neighbour).
     let mut masks: Vec<Mask> = masks.iter().map(|m| m.placed(w, h, x0, y0)).collect();
     // A small object at the gaze (a paper ball, a fruit) may be in no whole-object mask: the
-    // automatic mode merged it with its surroundings. The point prompt at the gaze, what the
-    // wearer singled out, gives it then (its finest object-sized answer).
-    if !masks
+    // automatic mode merged it with its surroundings or a neighbour. The point prompt at the
+    // gaze, what the wearer singled out, gives it then (its finest object-sized answer), and
+    // replaces whole objects at the gaze that are `click_merge_ratio` times larger than it.
+    let at_gaze = masks
         .iter()
-        .any(|m| near_gaze(m, gaze, config.gaze_slack_px))
-    {
+        .filter(|m| near_gaze(m, gaze, config.gaze_slack_px))
+        .map(Mask::area)
+        .min();
+    if at_gaze.is_none() || config.click_merge_ratio > 0.0 {
         let limit = MAX_GAZED_FRACTION * (cw * ch) as f32;
         let at = PixelPoint {
             u: gaze.u - x0 as f32,
@@ -574,7 +577,11 @@ fn describe_ego_objects(
             .at_point(&crop, at)
             .map_err(|e| format!("ego point prompt: {e}"))?;
         if let Some(m) = clicked.iter().find(|m| (m.area() as f32) <= limit) {
-            masks.push(m.placed(w, h, x0, y0));
+            let merged = |a: usize| a as f32 > config.click_merge_ratio * m.area() as f32;
+            if at_gaze.is_none_or(merged) {
+                masks.retain(|a| !(near_gaze(a, gaze, config.gaze_slack_px) && merged(a.area())));
+                masks.push(m.placed(w, h, x0, y0));
+            }
         }
     }
     masks.sort_by_key(Mask::area);
@@ -672,5 +679,73 @@ mod tests {
         );
         let c = joined.mask.centroid().unwrap();
         assert!((joined.centroid.u - c.u).abs() < 1e-6);
+    }
+
+    /// Segments by colour: whole objects are everything not grey (a red fruit touching a
+    /// yellow plate comes out as one), a click answers the pixels of the clicked colour.
+    struct ByColour;
+
+    impl ByColour {
+        fn coloured(p: &image::Rgb<u8>) -> bool {
+            p.0.iter().max() != p.0.iter().min()
+        }
+    }
+
+    impl crate::segment::Segmenter for ByColour {
+        fn name(&self) -> &str {
+            "by-colour"
+        }
+
+        fn candidates(&self, image: &RgbImage) -> Result<Vec<Mask>, crate::PerceptionError> {
+            let (w, h) = image.dimensions();
+            Ok(vec![Mask::from_fn(w, h, |x, y| {
+                Self::coloured(image.get_pixel(x, y))
+            })])
+        }
+
+        fn at_point(
+            &self,
+            image: &RgbImage,
+            point: PixelPoint,
+        ) -> Result<Vec<Mask>, crate::PerceptionError> {
+            let (w, h) = image.dimensions();
+            let at = *image.get_pixel(point.u as u32, point.v as u32);
+            Ok(vec![Mask::from_fn(w, h, |x, y| {
+                *image.get_pixel(x, y) == at
+            })])
+        }
+    }
+
+    #[test]
+    fn the_click_stands_for_a_small_object_merged_with_its_neighbour() {
+        // A red fruit (r = 6) touching a yellow plate (r = 20) on a grey table.
+        let ego = RgbImage::from_fn(200, 200, |x, y| {
+            let d = |cx: f32, cy: f32| (x as f32 - cx).hypot(y as f32 - cy);
+            if d(100.0, 100.0) <= 6.0 {
+                image::Rgb([200, 30, 30])
+            } else if d(126.0, 100.0) <= 20.0 {
+                image::Rgb([220, 200, 40])
+            } else {
+                image::Rgb([120, 120, 120])
+            }
+        });
+        let gaze = PixelPoint { u: 100.0, v: 100.0 };
+        let gazed_area = |ratio: f32| {
+            let mut config = crate::grounding::GroundingConfig::default();
+            config.scene.click_merge_ratio = ratio;
+            let g = Grounder::with_segmenter(config, Box::new(ByColour)).unwrap();
+            let objects = ego_objects(&g, &ego, gaze).unwrap();
+            let at_gaze: Vec<usize> = objects
+                .iter()
+                .filter(|o| o.mask.contains_point(gaze))
+                .map(|o| o.mask.area())
+                .collect();
+            assert_eq!(at_gaze.len(), 1, "{at_gaze:?}");
+            at_gaze[0]
+        };
+        let fruit = gazed_area(2.0);
+        assert!((100..130).contains(&fruit), "the fruit alone: {fruit} px");
+        let merged = gazed_area(0.0);
+        assert!(merged > 1000, "off, the merged mask stands: {merged} px");
     }
 }
