@@ -66,6 +66,9 @@ nodes:
       # libtorch's OpenMP threads sleep when idle instead of spinning, so the
       # torch nodes sharing a small CPU leave it to each other (docs/ARCHITECTURE.md).
       OMP_WAIT_POLICY: PASSIVE
+      # Weight-free segmentation for real rooms: the learned configs/perception-sim-sam.yml
+      # (what the simulated dataflows use) was trained on the simulator and finds 2 of 6
+      # hand-labelled objects on real Aria photos, against 6 of 6 (README, "Learned segmentation").
       CONFIG: configs/perception.yml
 
   - id: mask-tracker

@@ -46,7 +46,10 @@ nodes:
       # libtorch's OpenMP threads sleep when idle instead of spinning, so the
       # torch nodes sharing a small CPU leave it to each other (docs/ARCHITECTURE.md).
       OMP_WAIT_POLICY: PASSIVE
-      CONFIG: perception.yml
+      # The learned segmenter (models/sim-sam), trained on this simulator: it picks the gazed
+      # object where the weight-free configs/perception.yml does not (README, "Learned
+      # segmentation"). Real rooms: dataflow.yml keeps perception.yml.
+      CONFIG: perception-sim-sam.yml
 
   - id: mask-tracker
     path: ../bin/mask-tracker
@@ -57,7 +60,7 @@ nodes:
     outputs: [tracked_targets]
     env:
       OMP_WAIT_POLICY: PASSIVE
-      CONFIG: perception.yml
+      CONFIG: perception-sim-sam.yml
 
   - id: prompt-renderer
     path: ../bin/prompt-renderer
@@ -67,7 +70,7 @@ nodes:
     outputs: [prompted_image]
     env:
       OMP_WAIT_POLICY: PASSIVE
-      CONFIG: perception.yml
+      CONFIG: perception-sim-sam.yml
       FRAME_BUFFER: "300"      # the tracker may be this many frames behind the camera
 
   # The policy (the shipped checkpoint, trained by configs/train-sim-reach.yml) drives the

@@ -52,7 +52,10 @@ nodes:
       # libtorch's OpenMP threads sleep when idle instead of spinning, so the
       # torch nodes sharing a small CPU leave it to each other (docs/ARCHITECTURE.md).
       OMP_WAIT_POLICY: PASSIVE
-      CONFIG: perception.yml
+      # The learned segmenter (models/sim-sam), trained on this simulator: it picks the gazed
+      # object where the weight-free configs/perception.yml does not (README, "Learned
+      # segmentation"). Real rooms: dataflow.yml keeps perception.yml.
+      CONFIG: perception-sim-sam.yml
 
   - id: mask-tracker
     path: ../bin/mask-tracker
@@ -64,7 +67,7 @@ nodes:
     outputs: [tracked_targets]
     env:
       OMP_WAIT_POLICY: PASSIVE
-      CONFIG: perception.yml
+      CONFIG: perception-sim-sam.yml
       SYNC_TIMEOUT_S: "5"
 
   - id: prompt-renderer
@@ -75,7 +78,7 @@ nodes:
     outputs: [prompted_image]
     env:
       OMP_WAIT_POLICY: PASSIVE
-      CONFIG: perception.yml
+      CONFIG: perception-sim-sam.yml
       FRAME_BUFFER: "100"
 
   - id: policy
