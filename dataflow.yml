@@ -1,4 +1,4 @@
-# The live rig (DESIGN.md §1): Aria glasses, the robot's RealSense camera, a microphone, the G1.
+# The live rig (docs/ARCHITECTURE.md, "The graph"): Aria glasses, the robot's RealSense camera, a microphone, the G1.
 # Start it with `dora up && dora start dataflow.yml`. Without the hardware, run
 # configs/sim-rig.yml (everything simulated) or the demo (./scripts/demo.sh, a replay).
 #

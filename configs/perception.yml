@@ -8,7 +8,7 @@
 # and in crates/perception/README.md.
 
 grounding:
-  # The built-in, weight-free CPU backends (DESIGN.md §3).
+  # The built-in, weight-free CPU backends (docs/ARCHITECTURE.md, "Grounding").
   features: { backend: handcrafted }
   segmenter: { backend: graph }
 

@@ -1,8 +1,8 @@
-# The live rig with simulation in place of every device (DESIGN.md §1):
+# The live rig with simulation in place of every device (docs/ARCHITECTURE.md, "The graph"):
 # `dora up && dora start configs/sim-rig.yml`. The real rig is ../dataflow.yml.
 #
 # The MuJoCo scene stands in for the Aria glasses, the RealSense camera and the voice trigger:
-# it emits the same topics with the same contracts (DESIGN.md §2). `g1-sim` stands in for the robot: the G1 in MuJoCo on
+# it emits the same topics with the same contracts (`crates/messages`). `g1-sim` stands in for the robot: the G1 in MuJoCo on
 # Unitree DDS (domain 1, loopback), so the actuator's real DDS path runs; the scene poses its G1
 # from g1-sim's joints, so the robot camera sees the arm move. The recorder keeps every topic
 # of the session under out/.

@@ -2,7 +2,7 @@
 # where the words come from. Env overrides in the dataflow YAML: SOURCE, SOURCE_PATH, DEVICE,
 # REALTIME, DEBOUNCE_S (see nodes/voice-trigger/README.md).
 
-# Slot 0 = the object to manipulate, slot 1 = the placement target (DESIGN.md §2); saying a
+# Slot 0 = the object to manipulate, slot 1 = the placement target (`crates/messages`); saying a
 # keyword again re-selects that slot. The same words as the simulated scene's script.
 #
 # threshold: PocketSphinx's keyword threshold. Larger (1e-10, 1, 1e10) = fewer false alarms,

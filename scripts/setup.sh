@@ -116,7 +116,7 @@ keep_shared_copy() {
 keep_shared_copy "${GAZE2ACT_G1_MODELS:-$GAZE2ACT_ROOT/../shared/models/unitree_g1}" \
   "$GAZE2ACT_DEPS/shared/models/unitree_g1" g1_29dof.xml "Unitree's G1 model" \
   "g1-sim and the G1 tests need it (set GAZE2ACT_G1_MODELS to unitree_mujoco's unitree_robots/g1)"
-# Real Aria VRS files, MPS eye gaze and projectaria_tools' projection goldens (DESIGN.md §5).
+# Real Aria VRS files, MPS eye gaze and projectaria_tools' projection goldens.
 keep_shared_copy "${GAZE2ACT_ARIA_FIXTURES:-$GAZE2ACT_ROOT/../shared/fixtures/aria}" \
   "$GAZE2ACT_DEPS/shared/fixtures/aria" gen1_gaze_to_rgb_pixel_golden.json \
   "the Aria test recordings" "the Aria tests need them (set GAZE2ACT_ARIA_FIXTURES)"

@@ -1,4 +1,4 @@
-//! Project Aria glasses on the host side (DESIGN.md §2 "Gaze", issue 6).
+//! Project Aria glasses on the host side (issue 6).
 //!
 //! The Aria SDKs are Python-only, so `nodes/aria-capture` (Python) reads the device or a VRS file
 //! and sends what it measured: RGB frames in the sensor's orientation, raw eye gaze

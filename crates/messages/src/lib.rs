@@ -1,4 +1,4 @@
-//! The message contracts of gaze2act (DESIGN.md §2).
+//! The message contracts of gaze2act.
 //!
 //! Every topic that crosses a dora edge has a typed value here with an Arrow + dora-metadata
 //! encoding that follows the dora node-hub conventions (so hub viewers can read our images):

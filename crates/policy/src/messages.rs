@@ -1,4 +1,4 @@
-//! From the dataflow's messages (DESIGN.md §2) to an [`Observation`]: the policy node and the
+//! From the dataflow's messages (the contracts in `gaze2act-messages`) to an [`Observation`]: the policy node and the
 //! recording dataset read frames, robot state and targets the same way.
 
 use gaze2act_messages::{Image, RobotState, Target, Targets};

@@ -1,4 +1,4 @@
-//! The simulated gaze2act scene on MuJoCo (DESIGN.md §5): a table with look-alikes of the paper's
+//! The simulated gaze2act scene on MuJoCo: a table with look-alikes of the paper's
 //! objects, a human's head-mounted ego camera that moves and gazes by script, and the Unitree G1's
 //! head camera — with exact ground-truth masks per object and part for both views.
 //!

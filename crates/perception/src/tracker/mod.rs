@@ -1,4 +1,4 @@
-//! The mask tracker (paper §3.2, DESIGN.md "Mask tracker"): after a trigger, follows each slot's
+//! The mask tracker (paper §3.2; docs/ARCHITECTURE.md, "Segmentation"): after a trigger, follows each slot's
 //! mask `m_t` and fixation point `p_t` through the robot frames until the slot is re-triggered.
 //!
 //! Per slot and frame, only a window around the target is touched:
