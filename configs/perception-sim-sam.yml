@@ -10,7 +10,16 @@ grounding:
   # SimSam's click is the better outline of a small gazed object than an automatic mask that
   # merged it with a neighbour (a fruit touching its plate): object-level selection 38 → 40 of
   # 56, second draw 37 → 37. Graph's click is not (38 → 37, 34 → 33), so its default stays 0.
-  scene: { click_merge_ratio: 2.0 }
+  # SimSam cuts the robot's arms into pieces that look like a white cup: own_body_similarity
+  # keeps them from being the target. Context objects must be about the size the map gives
+  # them (transfer_area_ratio), and what is left of the context is still noisy enough that the
+  # gazed object's own appearance weighs twice the default. Together, on the dev suite and the
+  # second draw: correct 40 + 37 → 44 + 38 of 112, wrong 12 + 17 → 8 + 16 (configs/eval/README.md).
+  scene:
+    click_merge_ratio: 2.0
+    own_body_similarity: 0.85
+    transfer_area_ratio: 4
+    appearance_weight: 8
 
 fixation:
   max_velocity_px_s: 400   # ego px/s; faster samples are saccades

@@ -35,7 +35,7 @@ GATES=(
 HOMOGRAPHY_MIN=0.91   # measured 36/36 = 1.000 of points within 5 px (xfeat)
 STEREO_MIN=0.73       # measured 25/30 = 0.833 within 5 px (xfeat)
 OBJECT_MIN=0.62       # measured 20/27 = 0.741 intent (weight-free default)
-SIMSAM_OBJECT_MIN=0.51  # measured 17/27 = 0.630 intent (the learned segmenter, the simulated dataflows' default)
+SIMSAM_OBJECT_MIN=0.62  # measured 20/27 = 0.741 intent (the learned segmenter, the simulated dataflows' default)
 
 failed=0
 for gate in "${GATES[@]}"; do

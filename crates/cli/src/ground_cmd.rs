@@ -47,6 +47,11 @@ pub struct GroundArgs {
     /// JSONL file of cases, all grounded in one process.
     #[arg(long, conflicts_with_all = ["ego", "gaze", "robot", "out_json", "out_mask", "out_reference"])]
     batch: Option<PathBuf>,
+    /// Keep the segmenter's answers in this folder and reuse them on later runs: a sweep over
+    /// grounding settings (`scene:`, `correspondence:`) then segments each image once. Keyed by
+    /// the segmenter's config, its model files and the image, so nothing stale is reused.
+    #[arg(long, value_name = "DIR")]
+    segment_cache: Option<PathBuf>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -68,7 +73,11 @@ enum GazeField {
 
 pub fn run(args: GroundArgs) -> Result<()> {
     let config = PerceptionConfig::from_optional_file(args.config.as_deref())?;
-    let grounder = Grounder::new(config.grounding).context("building the grounding backends")?;
+    let mut grounder =
+        Grounder::new(config.grounding).context("building the grounding backends")?;
+    if let Some(dir) = &args.segment_cache {
+        grounder = grounder.with_segment_cache(dir)?;
+    }
     if let Some(batch) = &args.batch {
         return run_batch(&grounder, batch);
     }

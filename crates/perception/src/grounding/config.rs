@@ -210,6 +210,14 @@ pub struct SceneConfig {
     /// `homography` and `transfer`: largest ratio of a map's two stretches (the wearer's grazing view of the
     /// table foreshortens it). Default 4.
     pub transfer_max_anisotropy: f32,
+    /// `homography` and `transfer`: an object fits a map only if its robot area is within this
+    /// factor of its ego area times the map's area scale there (a fruit does not land on a floor
+    /// tile); 0 turns the check off. Default 0.
+    pub transfer_area_ratio: f32,
+    /// The robot's own arms: robot objects reaching the frame's bottom edge, and those touching
+    /// them that look at least this alike (colour and feature, like `colour_weight`), are
+    /// neither hypotheses nor context. 0 turns it off. Default 0.
+    pub own_body_similarity: f32,
     /// Objects at least this elongated (sqrt of the ratio of their second moments) in both views
     /// get `p_t` by the gaze's position along their axis (hammer head, neck, handle) instead of
     /// feature matching. 0 turns it off. Default 2.5.
@@ -257,6 +265,8 @@ impl Default for SceneConfig {
             transfer_inlier_gain: 0.1,
             transfer_scale: [0.3, 15.0],
             transfer_max_anisotropy: 4.0,
+            transfer_area_ratio: 0.0,
+            own_body_similarity: 0.0,
             ambiguous_margin: 0.05,
             axis_min_elongation: 2.5,
         }

@@ -12,6 +12,7 @@
 //!    pixel precision.
 
 mod axis;
+mod body;
 mod coarse;
 mod config;
 mod correspond;
@@ -232,6 +233,20 @@ impl Grounder {
 
     pub fn config(&self) -> &GroundingConfig {
         &self.config
+    }
+
+    /// This grounder with its segmenter's answers kept under `dir` and reused by later runs
+    /// ([`crate::segment::CachedSegmenter`]): parameter sweeps over the same cases.
+    pub fn with_segment_cache(self, dir: &std::path::Path) -> Result<Self, PerceptionError> {
+        let identity = self.config.segmenter.identity();
+        Ok(Self {
+            segmenter: Box::new(crate::segment::CachedSegmenter::new(
+                self.segmenter,
+                dir,
+                identity,
+            )?),
+            ..self
+        })
     }
 
     /// A grounder whose segmenter is `segmenter` rather than the configured one (tests script

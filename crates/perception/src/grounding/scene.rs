@@ -12,6 +12,7 @@
 use gaze2act_messages::PixelPoint;
 use image::RgbImage;
 
+use super::body::own_body;
 use super::coarse::{Reference, grow};
 use super::config::ContextModel;
 use super::transfer::{Affine, ContextFit, Homography, MapLimits, PlaneMap, Transfer};
@@ -149,11 +150,31 @@ pub(crate) fn match_scene(
         // The views look alike at the gaze, but not as whole objects: the patch knows better.
         return Err("the pinned gaze patch lies outside every whole object".into());
     }
-    let allowed: Vec<bool> = if pinned.iter().any(|&p| p) {
+    let mut allowed: Vec<bool> = if pinned.iter().any(|&p| p) {
         pinned
     } else {
         vec![true; robot.len()]
     };
+    // The robot's own arms are never the target (`own_body_similarity`); they stay context:
+    // its hands at the table, seen from both sides, are true pairs.
+    if config.own_body_similarity > 0.0 {
+        let body = own_body(
+            view,
+            &robot,
+            config.colour_weight,
+            config.own_body_similarity,
+        );
+        tracing::trace!(
+            "scene: own body {:?}",
+            robot
+                .iter()
+                .zip(&body)
+                .filter(|(_, b)| **b)
+                .map(|(&i, _)| view.candidates[i].centroid)
+                .collect::<Vec<_>>()
+        );
+        allowed.iter_mut().zip(&body).for_each(|(a, b)| *a &= !b);
+    }
     let sims: Vec<Vec<f32>> = objects
         .iter()
         .map(|e| {
@@ -276,6 +297,11 @@ pub(crate) fn match_scene(
     // The map has to find its own inliers, so every plausible match is offered (not only the
     // mutual near-best ones the orientation search needs).
     let pool = context_matches(&|i, j| sims[i][j] >= config.min_context_similarity);
+    let ego_area: Vec<f32> = objects.iter().map(|o| o.mask.area() as f32).collect();
+    let robot_area: Vec<f32> = robot
+        .iter()
+        .map(|&r| view.candidates[r].area as f32)
+        .collect();
     let transfer = Transfer {
         sims: &sims,
         pool: &pool,
@@ -289,6 +315,9 @@ pub(crate) fn match_scene(
             scale: (config.transfer_scale[0], config.transfer_scale[1]),
             max_anisotropy: config.transfer_max_anisotropy,
         },
+        ego_area: &ego_area,
+        robot_area: &robot_area,
+        max_area_ratio: config.transfer_area_ratio,
     };
     // Homography context where the scene has the objects to fix one (a minimal sample is the
     // hypothesis and three more); with fewer, every hypothesis is judged by affine maps.

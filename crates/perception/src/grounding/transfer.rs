@@ -228,6 +228,12 @@ pub(crate) struct Transfer<'a> {
     /// A mapped ego object lands on a robot object within this many robot pixels.
     pub tol_px: f32,
     pub limits: MapLimits,
+    /// Object areas in pixels, ego and robot (indexed like `ego` and `robot`).
+    pub ego_area: &'a [f32],
+    pub robot_area: &'a [f32],
+    /// A pair fits a map only if the robot object's area is within this factor of the ego
+    /// object's area times the map's area scale there; 0 turns the check off.
+    pub max_area_ratio: f32,
 }
 
 /// The best map found for a hypothesis.
@@ -259,9 +265,8 @@ impl Transfer<'_> {
             &flat,
             0,
             &mut sample,
-            &mut Vec::new(),
+            &mut vec![(gazed, target)],
             &at,
-            target,
             &mut best,
         );
         // Refit on everything the best map explains: a minimal sample carries all its noise.
@@ -272,7 +277,9 @@ impl Transfer<'_> {
                     .iter()
                     .map(|&(i, j)| (self.ego[i], self.robot[j])),
             );
-            if let Some(map) = M::fit(&pairs).filter(|m| self.keeps_anchor(m, anchor, &at)) {
+            if let Some(map) = M::fit(&pairs)
+                .filter(|m| self.keeps_anchor(m, anchor, &at) && self.sized_alike(m, gazed, target))
+            {
                 let refit = self.score(&map, target);
                 if refit.score > best.score {
                     best = refit;
@@ -282,8 +289,8 @@ impl Transfer<'_> {
         best
     }
 
-    /// Every minimal sample (the anchor and `M::SAMPLE − 1` pairs of `flat` from `from` on,
-    /// no ego or robot object twice): fit, check, score, keep the best.
+    /// Every minimal sample (the anchor, `used[0]`, and `M::SAMPLE − 1` pairs of `flat` from
+    /// `from` on, no ego or robot object twice): fit, check, score, keep the best.
     #[allow(clippy::too_many_arguments)]
     fn enumerate<M: PlaneMap>(
         &self,
@@ -292,12 +299,13 @@ impl Transfer<'_> {
         sample: &mut Vec<(PixelPoint, PixelPoint)>,
         used: &mut Vec<(usize, usize)>,
         at: &[PixelPoint],
-        target: usize,
         best: &mut ContextFit,
     ) {
         if sample.len() == M::SAMPLE {
-            if let Some(map) = M::fit(sample).filter(|m| self.limits.admits(m, at)) {
-                let fit = self.score(&map, target);
+            if let Some(map) = M::fit(sample).filter(|m| {
+                self.limits.admits(m, at) && used.iter().all(|&(i, j)| self.sized_alike(m, i, j))
+            }) {
+                let fit = self.score(&map, used[0].1);
                 if fit.score > best.score {
                     *best = fit;
                 }
@@ -313,7 +321,7 @@ impl Transfer<'_> {
             }
             sample.push((self.ego[i], self.robot[j]));
             used.push((i, j));
-            self.enumerate::<M>(flat, k + 1, sample, used, at, target, best);
+            self.enumerate::<M>(flat, k + 1, sample, used, at, best);
             used.pop();
             sample.pop();
         }
@@ -331,6 +339,21 @@ impl Transfer<'_> {
         d2 < self.tol_px * self.tol_px && self.limits.admits(map, at)
     }
 
+    /// Whether robot object `j` has about the area the map gives ego object `i`: a map that
+    /// sends a small fruit onto a floor tile four times its mapped size does not explain it.
+    /// Objects stand above the table, so areas agree only within `max_area_ratio`.
+    fn sized_alike(&self, map: &impl PlaneMap, i: usize, j: usize) -> bool {
+        if self.max_area_ratio <= 0.0 {
+            return true;
+        }
+        let Some([[a, b], [c, d]]) = map.jacobian(self.ego[i]) else {
+            return false;
+        };
+        let ratio =
+            self.robot_area[j] / ((a * d - b * c) * self.ego_area[i]).max(f32::MIN_POSITIVE);
+        (1.0 / self.max_area_ratio..=self.max_area_ratio).contains(&ratio)
+    }
+
     /// The context a map explains, one robot object per ego object and vice versa. A map that
     /// does not send the gazed object onto the hypothesis explains nothing.
     fn score(&self, map: &impl PlaneMap, target: usize) -> ContextFit {
@@ -344,7 +367,7 @@ impl Transfer<'_> {
                 }
                 let r = self.robot[j];
                 let d2 = (p.u - r.u).powi(2) + (p.v - r.v).powi(2);
-                if d2 < tol2 {
+                if d2 < tol2 && self.sized_alike(map, *i, j) {
                     let gain =
                         (self.sims[*i][j] - self.min_sim + self.inlier_gain) * (1.0 - d2 / tol2);
                     gains.push((gain, *i, j));
@@ -419,6 +442,9 @@ mod tests {
                 scale: (0.5, 8.0),
                 max_anisotropy: 4.0,
             },
+            ego_area: &[100.0; 5],
+            robot_area: &[300.0; 6],
+            max_area_ratio: 2.0,
         };
         let right = transfer.fit::<Affine>(0, 0);
         let wrong = transfer.fit::<Affine>(0, 1);
@@ -430,6 +456,56 @@ mod tests {
         let wrong = transfer.fit::<Homography>(0, 1);
         assert_eq!(right.pairs.len(), 4, "{right:?}");
         assert!(right.score > wrong.score + 0.3, "{right:?} vs {wrong:?}");
+    }
+
+    #[test]
+    fn a_landing_object_of_the_wrong_size_is_not_explained() {
+        // Four anchors and the gazed cup (0); robot object 5, a floor tile four times the size
+        // the map gives anchor 4, lies where anchor 4 maps to, and anchor 4 itself is missing.
+        let ego = [
+            p(100.0, 100.0),
+            p(160.0, 90.0),
+            p(170.0, 150.0),
+            p(220.0, 120.0),
+            p(130.0, 180.0),
+        ];
+        let mut robot: Vec<PixelPoint> = ego[..4].iter().map(|&e| robot_of(e)).collect();
+        robot.push(p(0.0, 0.0)); // unused slot 4
+        robot.push(robot_of(ego[4]));
+        let mut sims = vec![vec![0.0; robot.len()]; ego.len()];
+        for (e, row) in sims.iter_mut().enumerate().take(4) {
+            row[e] = 0.9;
+        }
+        sims[4][5] = 0.9;
+        let pool: Vec<(usize, Vec<usize>)> =
+            vec![(1, vec![1]), (2, vec![2]), (3, vec![3]), (4, vec![5])];
+        let distinct = |a: usize, b: usize| a != b;
+        // robot_of scales areas by 2 × 1.5 = 3.
+        let robot_area = [300.0, 300.0, 300.0, 300.0, 300.0, 1200.0];
+        let fit = |max_area_ratio: f32| {
+            Transfer {
+                sims: &sims,
+                pool: &pool,
+                ego: &ego,
+                robot: &robot,
+                distinct: &distinct,
+                min_sim: 0.6,
+                inlier_gain: 0.1,
+                tol_px: 20.0,
+                limits: MapLimits {
+                    scale: (0.5, 8.0),
+                    max_anisotropy: 4.0,
+                },
+                ego_area: &[100.0; 5],
+                robot_area: &robot_area,
+                max_area_ratio,
+            }
+            .fit::<Affine>(0, 0)
+        };
+        assert_eq!(fit(0.0).pairs.len(), 4, "the check off: the tile counts");
+        let checked = fit(2.0);
+        assert_eq!(checked.pairs.len(), 3, "{checked:?}");
+        assert!(!checked.pairs.contains(&(4, 5)));
     }
 
     /// A perspective view of the ego layout: nearer rows larger, as from a camera looking down.

@@ -3,10 +3,12 @@
 //!
 //! Like SAM, a segmenter may answer with several granularities; the grounder compares them all.
 
+mod cache;
 mod graph;
 mod labels;
 mod sim_sam;
 
+pub use cache::CachedSegmenter;
 pub use graph::{GraphSegmenter, GraphSegmenterConfig};
 pub use labels::LabelMap;
 pub use sim_sam::{SimSamSegmenter, SimSamSegmenterConfig, resolve_model_dir};
@@ -91,5 +93,28 @@ impl SegmenterConfig {
             Self::Graph(c) => Ok(Box::new(GraphSegmenter::new(c.clone())?)),
             Self::SimSam(c) => Ok(Box::new(SimSamSegmenter::new(c)?)),
         }
+    }
+
+    /// What makes two segmenters answer alike, for [`CachedSegmenter`]: this configuration and,
+    /// for a trained model, the size and modification time of each of its files (a retrained
+    /// model is another segmenter).
+    pub fn identity(&self) -> String {
+        let mut id = serde_yaml::to_string(self).unwrap_or_default();
+        if let Self::SimSam(c) = self
+            && let Ok(dir) = resolve_model_dir(&c.model)
+            && let Ok(entries) = std::fs::read_dir(&dir)
+        {
+            let mut files: Vec<String> = entries
+                .flatten()
+                .filter_map(|e| {
+                    let meta = e.metadata().ok()?;
+                    let modified = meta.modified().ok()?;
+                    Some(format!("{:?} {} {modified:?}", e.file_name(), meta.len()))
+                })
+                .collect();
+            files.sort();
+            id.push_str(&files.join("\n"));
+        }
+        id
     }
 }
