@@ -398,6 +398,39 @@ mod tests {
         PixelPoint { u, v }
     }
 
+    fn different(a: usize, b: usize) -> bool {
+        a != b
+    }
+
+    /// The context of five ego objects of 100 px each: objects are different objects when their
+    /// indices differ, a match needs 0.6, lands within 20 px.
+    fn context<'a>(
+        sims: &'a [Vec<f32>],
+        pool: &'a [(usize, Vec<usize>)],
+        ego: &'a [PixelPoint],
+        robot: &'a [PixelPoint],
+        robot_area: &'a [f32],
+        max_area_ratio: f32,
+    ) -> Transfer<'a> {
+        Transfer {
+            sims,
+            pool,
+            ego,
+            robot,
+            distinct: &different,
+            min_sim: 0.6,
+            inlier_gain: 0.1,
+            tol_px: 20.0,
+            limits: MapLimits {
+                scale: (0.5, 8.0),
+                max_anisotropy: 4.0,
+            },
+            ego_area: &[100.0; 5],
+            robot_area,
+            max_area_ratio,
+        }
+    }
+
     /// The ego layout seen by a robot across the table: turned half round, twice the size.
     fn robot_of(e: PixelPoint) -> PixelPoint {
         p(600.0 - 2.0 * e.u, 400.0 - 1.5 * e.v)
@@ -428,24 +461,8 @@ mod tests {
         sims[2][5] = 0.9;
         let pool: Vec<(usize, Vec<usize>)> =
             vec![(1, vec![0, 1]), (2, vec![2, 5]), (3, vec![3]), (4, vec![4])];
-        let distinct = |a: usize, b: usize| a != b;
-        let transfer = Transfer {
-            sims: &sims,
-            pool: &pool,
-            ego: &ego,
-            robot: &robot,
-            distinct: &distinct,
-            min_sim: 0.6,
-            inlier_gain: 0.1,
-            tol_px: 20.0,
-            limits: MapLimits {
-                scale: (0.5, 8.0),
-                max_anisotropy: 4.0,
-            },
-            ego_area: &[100.0; 5],
-            robot_area: &[300.0; 6],
-            max_area_ratio: 2.0,
-        };
+        // robot_of scales areas by 2 × 1.5 = 3.
+        let transfer = context(&sims, &pool, &ego, &robot, &[300.0; 6], 2.0);
         let right = transfer.fit::<Affine>(0, 0);
         let wrong = transfer.fit::<Affine>(0, 1);
         assert_eq!(right.pairs.len(), 4, "{right:?}");
@@ -479,28 +496,10 @@ mod tests {
         sims[4][5] = 0.9;
         let pool: Vec<(usize, Vec<usize>)> =
             vec![(1, vec![1]), (2, vec![2]), (3, vec![3]), (4, vec![5])];
-        let distinct = |a: usize, b: usize| a != b;
         // robot_of scales areas by 2 × 1.5 = 3.
         let robot_area = [300.0, 300.0, 300.0, 300.0, 300.0, 1200.0];
         let fit = |max_area_ratio: f32| {
-            Transfer {
-                sims: &sims,
-                pool: &pool,
-                ego: &ego,
-                robot: &robot,
-                distinct: &distinct,
-                min_sim: 0.6,
-                inlier_gain: 0.1,
-                tol_px: 20.0,
-                limits: MapLimits {
-                    scale: (0.5, 8.0),
-                    max_anisotropy: 4.0,
-                },
-                ego_area: &[100.0; 5],
-                robot_area: &robot_area,
-                max_area_ratio,
-            }
-            .fit::<Affine>(0, 0)
+            context(&sims, &pool, &ego, &robot, &robot_area, max_area_ratio).fit::<Affine>(0, 0)
         };
         assert_eq!(fit(0.0).pairs.len(), 4, "the check off: the tile counts");
         let checked = fit(2.0);
