@@ -92,6 +92,9 @@ impl View {
                 data: rotate_cw90(&frame.data, w, h, channels),
                 width: frame.height,
                 height: frame.width,
+                // Turning the image turns its camera too; Aria frames carry none (the RGB
+                // camera is a fisheye, not the contract's pinhole).
+                camera: None,
                 ..frame
             }),
         }

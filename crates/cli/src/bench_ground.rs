@@ -88,7 +88,9 @@ pub fn run(args: GroundBenchArgs) -> Result<()> {
         }));
         let prepared = grounder.prepare_matches(&robot)?;
         timings.push(time_stage("ground, robot frame ready", size, iters, || {
-            if let Err(e) = grounder.ground_with_matches(&ego, gaze, &robot, prepared.as_ref()) {
+            if let Err(e) =
+                grounder.ground_with_matches(&ego, gaze, &robot, prepared.as_ref(), None)
+            {
                 failed = Some(e.into());
             }
         }));

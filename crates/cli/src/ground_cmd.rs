@@ -5,8 +5,8 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use anyhow::{Context, Result, bail};
-use gaze2act_messages::PixelPoint;
-use gaze2act_perception::{Grounder, Grounding, PerceptionConfig};
+use gaze2act_messages::{CameraGeometry, PixelPoint};
+use gaze2act_perception::{Cameras, Grounder, Grounding, PerceptionConfig};
 use serde::Deserialize;
 use serde_json::json;
 
@@ -19,7 +19,8 @@ use serde_json::json;
 OUT.json: {\"point\":[x,y],\"point_in_mask\":bool,\"bbox\":[x0,y0,x1,y1],\"score\":f,\"margin\":f,
            \"ambiguous\":bool, \"reason\":…, \"tie_break\":…}  (robot-image pixels; bbox max exclusive)
 On bad input OUT.json is {\"error\": …} and no mask is written.
-CASES.jsonl: one {\"ego\":…, \"gaze\":[u,v] or \"u,v\", \"robot\":…, \"out_json\":…, \"out_mask\":…}
+CASES.jsonl: one {\"ego\":…, \"gaze\":[u,v] or \"u,v\", \"robot\":…, \"out_json\":…, \"out_mask\":…,
+             \"ego_camera\"/\"robot_camera\": {\"focal_px\":[fx,fy], \"principal_px\":[cx,cy], \"gravity\":[x,y,z]} (optional)}
 per line, paths relative to the JSONL file's folder; other fields are ignored.")]
 pub struct GroundArgs {
     /// Ego (first-person) image, PNG or JPEG, any size, colour or grayscale.
@@ -62,6 +63,12 @@ struct Case {
     out_json: PathBuf,
     #[serde(default)]
     out_mask: Option<PathBuf>,
+    /// Both cameras' geometry, where the case has it: grounding then matches the scene on the
+    /// table plane (`scene.ground_plane`).
+    #[serde(default)]
+    ego_camera: Option<CameraGeometry>,
+    #[serde(default)]
+    robot_camera: Option<CameraGeometry>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -86,7 +93,7 @@ pub fn run(args: GroundArgs) -> Result<()> {
     else {
         bail!("--ego, --gaze, --robot and --out-json are required without --batch");
     };
-    let outcome = parse_gaze(gaze).and_then(|g| ground_files(&grounder, ego, g, robot));
+    let outcome = parse_gaze(gaze).and_then(|g| ground_files(&grounder, ego, g, robot, None));
     write_outcome(&outcome, out_json, args.out_mask.as_deref())?;
     match outcome {
         Ok(g) => {
@@ -129,8 +136,13 @@ fn run_batch(grounder: &Grounder, batch: &Path) -> Result<()> {
             GazeField::Pair([u, v]) => Ok(PixelPoint::new(*u as f32, *v as f32)),
             GazeField::Text(t) => parse_gaze(t),
         };
+        let cameras = match (case.ego_camera, case.robot_camera) {
+            (Some(ego), Some(robot)) => Some(Cameras { ego, robot }),
+            _ => None,
+        };
         let outcome = gaze.and_then(|g| {
-            ground_files(grounder, &base.join(&case.ego), g, &base.join(&case.robot))
+            let (ego, robot) = (base.join(&case.ego), base.join(&case.robot));
+            ground_files(grounder, &ego, g, &robot, cameras.as_ref())
         });
         if let Err(e) = write_outcome(&outcome, &out_json, out_mask.as_deref()) {
             eprintln!("{}:{}: {e:#}", batch.display(), i + 1);
@@ -207,10 +219,11 @@ fn ground_files(
     ego: &Path,
     gaze: PixelPoint,
     robot: &Path,
+    cameras: Option<&Cameras>,
 ) -> Result<Grounding> {
     let ego = read_rgb(ego, "ego")?;
     let robot = read_rgb(robot, "robot")?;
-    Ok(grounder.ground(&ego, gaze, &robot)?)
+    Ok(grounder.ground_with_matches(&ego, gaze, &robot, None, cameras)?)
 }
 
 fn write_outcome(

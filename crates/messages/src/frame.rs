@@ -6,6 +6,7 @@ use std::sync::Arc;
 use arrow::array::{Array, ArrayRef, UInt8Array};
 use arrow::datatypes::DataType;
 
+use crate::geometry::CameraGeometry;
 use crate::params::{Fields, ParamsBuilder};
 use crate::{DecodeError, EncodeError, Encoded, Message, MetadataParameters};
 
@@ -62,6 +63,9 @@ pub struct Image {
     pub stamp_ns: u64,
     /// Frame counter of the source, increasing by one per frame.
     pub seq: u64,
+    /// The camera's pinhole model and gravity in its frame, where the source knows them
+    /// (metadata keys `camera_focal_px`, `camera_principal_px`, `camera_gravity`: all or none).
+    pub camera: Option<CameraGeometry>,
 }
 
 /// Largest side accepted; larger values are corrupt metadata, not cameras.
@@ -85,6 +89,7 @@ impl Image {
             frame_id: frame_id.into(),
             stamp_ns,
             seq,
+            camera: None,
         }
     }
 
@@ -129,6 +134,7 @@ impl Image {
             frame_id: frame_id.into(),
             stamp_ns,
             seq,
+            camera: None,
         })
     }
 
@@ -192,8 +198,18 @@ impl Message for Image {
             .int("height", self.height)
             .str("frame_id", &self.frame_id)
             .u64("stamp_ns", self.stamp_ns)
-            .u64("seq", self.seq)
-            .build();
+            .u64("seq", self.seq);
+        let parameters = match &self.camera {
+            Some(c) => parameters
+                .list_float("camera_focal_px", c.focal_px.map(f64::from).to_vec())
+                .list_float(
+                    "camera_principal_px",
+                    c.principal_px.map(f64::from).to_vec(),
+                )
+                .list_float("camera_gravity", c.gravity.map(f64::from).to_vec()),
+            None => parameters,
+        }
+        .build();
         let array: ArrayRef = Arc::new(UInt8Array::from(self.data.clone()));
         Ok(Encoded { array, parameters })
     }
@@ -252,6 +268,42 @@ impl Message for Image {
             frame_id: f.str("frame_id")?.to_owned(),
             stamp_ns: f.u64("stamp_ns")?,
             seq: f.u64("seq")?,
+            camera: decode_camera(&f)?,
         })
+    }
+}
+
+/// The optional camera keys: all three or none, each of its length, describing a camera.
+fn decode_camera(f: &Fields) -> Result<Option<CameraGeometry>, DecodeError> {
+    const KEYS: [&str; 3] = ["camera_focal_px", "camera_principal_px", "camera_gravity"];
+    let present: Vec<&str> = KEYS.into_iter().filter(|k| f.get(k).is_some()).collect();
+    if present.is_empty() {
+        return Ok(None);
+    }
+    if let Some(missing) = KEYS.iter().find(|k| !present.contains(k)) {
+        return Err(f.invalid(
+            missing,
+            format!(
+                "missing while {} is set: the camera keys come together",
+                present.join(", ")
+            ),
+        ));
+    }
+    let list = |key: &str, n: usize| -> Result<Vec<f32>, DecodeError> {
+        let v = f.list_float(key)?;
+        if v.len() != n {
+            return Err(f.wrong_length(key, n, v.len()));
+        }
+        Ok(v.into_iter().map(|x| x as f32).collect())
+    };
+    let (focal, principal, gravity) = (list(KEYS[0], 2)?, list(KEYS[1], 2)?, list(KEYS[2], 3)?);
+    let camera = CameraGeometry {
+        focal_px: [focal[0], focal[1]],
+        principal_px: [principal[0], principal[1]],
+        gravity: [gravity[0], gravity[1], gravity[2]],
+    };
+    match camera.problem() {
+        Some(problem) => Err(f.invalid("camera_focal_px/camera_gravity", problem)),
+        None => Ok(Some(camera)),
     }
 }

@@ -52,3 +52,43 @@ impl PixelBox {
         self.width() == 0 || self.height() == 0
     }
 }
+
+/// What grounding may know about the camera behind an image: a pinhole model in that image's
+/// pixels and the direction of gravity in the camera's frame (x right, y down, z along the
+/// optical axis, the OpenCV convention). Gravity comes from the device's IMU (Aria, the G1's
+/// pelvis IMU through the head's kinematic chain) or the simulator. With both views' geometry,
+/// the table plane is rectified in each (docs/ARCHITECTURE.md, "Grounding") and the two views
+/// differ only by a similarity.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct CameraGeometry {
+    /// Focal lengths `[fx, fy]`, pixels.
+    pub focal_px: [f32; 2],
+    /// Principal point `[cx, cy]`, in the [`PixelPoint`] convention (corner origin).
+    pub principal_px: [f32; 2],
+    /// Gravity's direction in the camera frame; any length but zero.
+    pub gravity: [f32; 3],
+}
+
+impl CameraGeometry {
+    /// Why these values cannot describe a camera, if they cannot.
+    pub fn problem(&self) -> Option<String> {
+        let all = self
+            .focal_px
+            .iter()
+            .chain(&self.principal_px)
+            .chain(&self.gravity);
+        if all.clone().any(|x| !x.is_finite()) {
+            return Some(format!("non-finite values in {self:?}"));
+        }
+        if self.focal_px.iter().any(|&f| f <= 0.0) {
+            return Some(format!(
+                "focal lengths {:?} must be positive",
+                self.focal_px
+            ));
+        }
+        if self.gravity.iter().map(|g| g * g).sum::<f32>() < 1e-12 {
+            return Some("gravity is the zero vector".into());
+        }
+        None
+    }
+}

@@ -5,7 +5,7 @@
 //!
 //! | type | Arrow payload | metadata parameters |
 //! |---|---|---|
-//! | [`Image`] | `UInt8` row-major HWC (or JPEG bytes) | `encoding`, `width`, `height`, `frame_id`, `stamp_ns`, `seq` |
+//! | [`Image`] | `UInt8` row-major HWC (or JPEG bytes) | `encoding`, `width`, `height`, `frame_id`, `stamp_ns`, `seq`; `camera_focal_px`, `camera_principal_px`, `camera_gravity` (together, or none: [`CameraGeometry`]) |
 //! | [`DepthImage`] | `UInt16` row-major H×W sensor units (0 = none) | `encoding` (`mono16`), `width`, `height`, `depth_scale_m`, `frame_id`, `stamp_ns`, `seq` |
 //! | [`Gaze`] | `Float32 [u, v]`, ego-image pixels | `stamp_ns`, `confidence`?, `ego_seq`?, `frame_id`? |
 //! | [`Trigger`] | `Utf8 [keyword]` | `slot`, `stamp_ns` |
@@ -46,7 +46,7 @@ pub use dora_message::metadata::{MetadataParameters, Parameter};
 pub use error::{DecodeError, EncodeError};
 pub use frame::{Image, ImageEncoding};
 pub use gaze::Gaze;
-pub use geometry::{PixelBox, PixelPoint};
+pub use geometry::{CameraGeometry, PixelBox, PixelPoint};
 /// The `image` crate, re-exported so that users of [`Image::to_rgb8`] name the same version.
 pub use image as image_crate;
 pub use joints::{JointGroup, JointLayout};

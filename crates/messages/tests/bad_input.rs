@@ -111,6 +111,34 @@ fn image_bad_jpeg() {
     assert!(cut.to_rgb8().is_err());
 }
 
+#[test]
+fn image_camera_keys_come_together_and_describe_a_camera() {
+    let good = Image::from_rgb8(1, 1, vec![1, 2, 3], "robot/head", 1, 0);
+    let encoded = good.encode().unwrap();
+    let with = |pairs: &[(&str, Vec<f64>)]| {
+        let mut params = encoded.parameters.clone();
+        for (k, v) in pairs {
+            params.insert((*k).into(), Parameter::ListFloat(v.clone()));
+        }
+        decode_image(&encoded.array, &params)
+    };
+    let focal = ("camera_focal_px", vec![500.0, 500.0]);
+    let principal = ("camera_principal_px", vec![320.0, 240.0]);
+    let gravity = ("camera_gravity", vec![0.0, 1.0, 0.0]);
+    assert!(with(&[focal.clone(), principal.clone(), gravity.clone()]).is_ok());
+    let err = with(&[focal.clone(), principal.clone()]).unwrap_err();
+    assert_names(&err, "camera_gravity");
+    let err = with(&[
+        focal.clone(),
+        principal.clone(),
+        ("camera_gravity", vec![0.0; 3]),
+    ])
+    .unwrap_err();
+    assert_names(&err, "zero");
+    let err = with(&[("camera_focal_px", vec![500.0]), principal, gravity]).unwrap_err();
+    assert_names(&err, "camera_focal_px");
+}
+
 fn gaze_params() -> MetadataParameters {
     let mut p = MetadataParameters::new();
     p.insert("stamp_ns".into(), Parameter::Integer(3));

@@ -1,8 +1,8 @@
 //! Every contract survives encode → decode unchanged.
 
 use gaze2act_messages::{
-    ActionChunk, Gaze, Image, ImageEncoding, JointLayout, Message, PixelBox, PixelPoint, RleMask,
-    RobotState, Target, TargetStatus, Targets, Trigger,
+    ActionChunk, CameraGeometry, Gaze, Image, ImageEncoding, JointLayout, Message, PixelBox,
+    PixelPoint, RleMask, RobotState, Target, TargetStatus, Targets, Trigger,
 };
 
 fn round_trip<M: Message + PartialEq + std::fmt::Debug>(value: &M) -> M {
@@ -31,9 +31,23 @@ fn raw_images_round_trip() {
             frame_id: "robot/head".into(),
             stamp_ns: 1_700_000_000_000_000_000,
             seq: 42,
+            camera: None,
         };
         assert_eq!(round_trip(&image), image);
     }
+}
+
+#[test]
+fn a_frame_keeps_its_camera_geometry() {
+    let image = Image {
+        camera: Some(CameraGeometry {
+            focal_px: [433.5, 433.0],
+            principal_px: [320.0, 240.5],
+            gravity: [0.0, 0.8, 0.6],
+        }),
+        ..Image::from_rgb8(2, 1, vec![1, 2, 3, 4, 5, 6], "robot/head", 7, 1)
+    };
+    assert_eq!(round_trip(&image), image);
 }
 
 #[test]

@@ -25,7 +25,7 @@ mod tracker;
 
 pub use config::PerceptionConfig;
 pub use error::PerceptionError;
-pub use grounding::{Grounder, Grounding, GroundingConfig, PreparedMatches};
+pub use grounding::{Cameras, Grounder, Grounding, GroundingConfig, PreparedMatches};
 pub use mask::Mask;
 pub use prompt::{
     ColourMap, ContourPlacement, HeatmapStatus, PromptConfig, PromptMode, RenderStats, SlotOutcome,

@@ -393,11 +393,57 @@ impl Mask {
             self.bits[(sy * sw + sx) as usize] != 0
         })
     }
+
+    /// The largest 8-connected piece (the first of equals): an object's body without the
+    /// stray specks a segmenter leaves around it. Empty for an empty mask.
+    pub fn largest_component(&self) -> Mask {
+        let Some(b) = self.bbox() else {
+            return self.clone();
+        };
+        let crop = image::GrayImage::from_fn(b.width(), b.height(), |x, y| {
+            image::Luma([u8::from(self.get(b.x0 + x, b.y0 + y)) * 255])
+        });
+        let labels = imageproc::region_labelling::connected_components(
+            &crop,
+            imageproc::region_labelling::Connectivity::Eight,
+            image::Luma([0u8]),
+        );
+        let mut area = vec![
+            0usize;
+            labels
+                .pixels()
+                .map(|l| l.0[0] as usize + 1)
+                .max()
+                .unwrap_or(1)
+        ];
+        labels.pixels().for_each(|l| area[l.0[0] as usize] += 1);
+        // Label 0 is the background.
+        let Some(keep) = (1..area.len()).max_by_key(|&l| (area[l], std::cmp::Reverse(l))) else {
+            return self.clone();
+        };
+        Mask::from_fn(self.width, self.height, |x, y| {
+            (b.x0..b.x1).contains(&x)
+                && (b.y0..b.y1).contains(&y)
+                && labels.get_pixel(x - b.x0, y - b.y0).0[0] as usize == keep
+        })
+    }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_largest_piece_keeps_the_body_and_drops_the_specks() {
+        let body = |x: u32, y: u32| (2..6).contains(&x) && (2..6).contains(&y);
+        let speck = |x: u32, y: u32| (x, y) == (9, 9) || (x, y) == (0, 8);
+        let m = Mask::from_fn(12, 12, |x, y| body(x, y) || speck(x, y));
+        assert_eq!(m.largest_component(), Mask::from_fn(12, 12, body));
+        // A diagonal neighbour is connected.
+        let d = Mask::from_fn(12, 12, |x, y| body(x, y) || (x, y) == (6, 6));
+        assert_eq!(d.largest_component(), d);
+        assert!(Mask::new(4, 4).largest_component().is_empty());
+    }
 
     #[test]
     fn rle_round_trip_and_geometry() {

@@ -78,7 +78,7 @@ fn matches_carry_the_gaze_at_0_90_and_180_degrees() {
             let gaze = PixelPoint::new(fu * ego.width() as f32, fv * ego.height() as f32);
             let truth = apply(&map, gaze);
             let g = grounder
-                .ground_with_matches(&ego, gaze, &robot, Some(&prepared))
+                .ground_with_matches(&ego, gaze, &robot, Some(&prepared), None)
                 .unwrap_or_else(|e| panic!("{degrees}°, gaze {gaze:?}: {e}"));
             let c = g.correspondence.as_ref().expect("correspondence summary");
             println!(
@@ -131,7 +131,7 @@ fn prepared_features_of_another_frame_size_are_refused() {
         .expect("a matcher");
     let gaze = PixelPoint::new(500.0, 300.0);
     let e = grounder
-        .ground_with_matches(&ego, gaze, &robot, Some(&prepared))
+        .ground_with_matches(&ego, gaze, &robot, Some(&prepared), None)
         .expect_err("size mismatch");
     assert!(e.to_string().contains("320×240"), "{e}");
 }

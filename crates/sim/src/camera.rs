@@ -43,6 +43,21 @@ impl CameraPose {
     pub fn direction_to_camera(&self, world_direction: &Vector3<f64>) -> Vector3<f64> {
         self.rotation.inverse() * world_direction
     }
+
+    /// What grounding may know of this camera: its pinhole model and gravity (world −z) in the
+    /// OpenCV camera frame (x right, y down, z forward), what an IMU gives a real device.
+    pub fn geometry(&self, intrinsics: &PinholeIntrinsics) -> gaze2act_messages::CameraGeometry {
+        let down = self.direction_to_camera(&-Vector3::z());
+        let f = intrinsics.focal_px() as f32;
+        gaze2act_messages::CameraGeometry {
+            focal_px: [f, f],
+            principal_px: [
+                intrinsics.width as f32 / 2.0,
+                intrinsics.height as f32 / 2.0,
+            ],
+            gravity: [down.x as f32, -down.y as f32, -down.z as f32],
+        }
+    }
 }
 
 /// Intrinsics of a symmetric pinhole camera given by its image size and vertical field of view

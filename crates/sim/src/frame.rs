@@ -69,6 +69,10 @@ pub struct SimFrame {
     pub ego_camera: CameraPose,
     /// Robot camera pose in the world.
     pub robot_camera: CameraPose,
+    /// The ego camera's pinhole model and gravity in its frame (what grounding may know).
+    pub ego_geometry: gaze2act_messages::CameraGeometry,
+    /// The robot camera's.
+    pub robot_geometry: gaze2act_messages::CameraGeometry,
     /// Render times of this step.
     pub timings: RenderTimings,
 }

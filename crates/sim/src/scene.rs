@@ -416,6 +416,8 @@ impl SimScene {
             gaze_target: active.map(|i| self.targets[i].name.clone()),
             triggers,
             head,
+            ego_geometry: ego_camera.geometry(&self.ego_intrinsics),
+            robot_geometry: robot_camera.geometry(&self.robot_intrinsics),
             ego_camera,
             robot_camera,
             timings,

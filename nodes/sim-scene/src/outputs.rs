@@ -4,7 +4,9 @@ use anyhow::Context as _;
 use dora_node_api::dora_core::config::DataId;
 use dora_node_api::{DoraNode, Parameter};
 use gaze2act_messages::clock::SIM_TIME_KEY;
-use gaze2act_messages::{Encoded, Gaze, Image, ImageEncoding, Message, PixelPoint, Trigger};
+use gaze2act_messages::{
+    CameraGeometry, Encoded, Gaze, Image, ImageEncoding, Message, PixelPoint, Trigger,
+};
 use gaze2act_sim::{FrameEncoding, LabelImage, LabelTable, OutputConfig, RgbImage, SimFrame};
 
 /// Ego camera frames.
@@ -80,6 +82,7 @@ pub fn frame_messages(
         EGO_IMAGE,
         encode_frame(
             &frame.ego_rgb,
+            frame.ego_geometry,
             EGO_FRAME_ID,
             stamp,
             frame.seq,
@@ -91,6 +94,7 @@ pub fn frame_messages(
         ROBOT_IMAGE,
         encode_frame(
             &frame.robot_rgb,
+            frame.robot_geometry,
             ROBOT_FRAME_ID,
             stamp,
             frame.seq,
@@ -152,13 +156,14 @@ fn sim_time(t_ns: u64) -> Parameter {
 
 fn encode_frame(
     rgb: &RgbImage,
+    camera: CameraGeometry,
     frame_id: &str,
     stamp_ns: u64,
     seq: u64,
     encoding: FrameEncoding,
     jpeg_quality: u8,
 ) -> anyhow::Result<Encoded> {
-    let image = match encoding {
+    let mut image = match encoding {
         FrameEncoding::Jpeg => Image::jpeg_from_rgb8(
             rgb.width,
             rgb.height,
@@ -178,6 +183,7 @@ fn encode_frame(
             seq,
         ),
     };
+    image.camera = Some(camera);
     image
         .encode()
         .with_context(|| format!("encoding {frame_id}"))
@@ -199,6 +205,7 @@ pub fn encode_labels(
         frame_id: frame_id.to_owned(),
         stamp_ns,
         seq,
+        camera: None,
     };
     let mut message = image
         .encode()

@@ -11,7 +11,7 @@ use gaze2act_messages::{
     Trigger,
 };
 use gaze2act_node_env::events::{Next, next_in_arrival_order};
-use gaze2act_perception::{Grounder, Grounding};
+use gaze2act_perception::{Cameras, Grounder, Grounding};
 
 use crate::config::NodeConfig;
 use crate::prepared::{PreparedFrame, PreparedRobot};
@@ -172,11 +172,19 @@ fn on_trigger(
     };
     let started = Instant::now();
     let features = ready.map(|r| &r.features);
+    // Both frames' camera geometry, where their sources send it: the scene is then matched on
+    // the table plane (docs/ARCHITECTURE.md, "Grounding").
+    let cameras = selection
+        .ego
+        .camera
+        .zip(selection.robot.camera)
+        .map(|(ego, robot)| Cameras { ego, robot });
     let grounding = match grounder.ground_with_matches(
         &ego,
         selection.fixation.point,
         &robot,
         features,
+        cameras.as_ref(),
     ) {
         Ok(g) => g,
         Err(e) => {

@@ -50,6 +50,13 @@ pub struct CaseRecord {
     /// The look-alike distractors in the scene.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub distractors: Vec<String>,
+    /// The ego camera's pinhole model and gravity in its frame (simulated cases; what the
+    /// Aria's calibration and IMU give), for grounding on the table plane.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub ego_camera: Option<gaze2act_messages::CameraGeometry>,
+    /// The robot camera's, likewise.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub robot_camera: Option<gaze2act_messages::CameraGeometry>,
     /// Ego image size `[width, height]`.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub ego_size: Option<[u32; 2]>,

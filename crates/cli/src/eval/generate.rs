@@ -414,6 +414,8 @@ fn save_case(
         target: Some(sampled.target.clone()),
         target_part: sampled.part.clone(),
         distractors: sampled.distractors.clone(),
+        ego_camera: Some(frame.ego_geometry),
+        robot_camera: Some(frame.robot_geometry),
         ego_size: Some([ego.width, ego.height]),
         gt_pixels: Some(captured.robot_object.area()),
         gt_ego_pixels: Some(captured.ego_object.area()),

@@ -387,6 +387,8 @@ pub fn generate_homography(
                         target: None,
                         target_part: None,
                         distractors: Vec::new(),
+                        ego_camera: None,
+                        robot_camera: None,
                         ego_size: Some(ego_size),
                         gt_pixels: None,
                         gt_ego_pixels: None,

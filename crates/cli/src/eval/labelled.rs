@@ -96,6 +96,8 @@ pub fn generate_labelled(labels: &Path, images: &Path, out: &Path) -> Result<Vec
             target: Some(object.name.clone()),
             target_part: None,
             distractors: Vec::new(),
+            ego_camera: None,
+            robot_camera: None,
             ego_size: Some([w, h]),
             gt_pixels: Some(area),
             gt_ego_pixels: Some(area),

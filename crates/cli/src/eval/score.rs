@@ -598,6 +598,8 @@ mod tests {
             target: None,
             target_part: None,
             distractors: Vec::new(),
+            ego_camera: None,
+            robot_camera: None,
             ego_size: None,
             gt_pixels: None,
             gt_ego_pixels: None,

@@ -151,6 +151,8 @@ pub fn generate_stereo(
                 target: None,
                 target_part: None,
                 distractors: Vec::new(),
+                ego_camera: None,
+                robot_camera: None,
                 ego_size: Some([left.0, left.1]),
                 gt_pixels: None,
                 gt_ego_pixels: None,

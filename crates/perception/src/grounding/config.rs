@@ -214,6 +214,17 @@ pub struct SceneConfig {
     /// factor of its ego area times the map's area scale there (a fruit does not land on a floor
     /// tile); 0 turns the check off. Default 0.
     pub transfer_area_ratio: f32,
+    /// Where both frames carry their camera's geometry (intrinsics and gravity): context maps
+    /// are similarities of the table plane seen from above (`ground_plane.rs`), two object
+    /// pairs fixing one, instead of `context`'s maps of pixels. Default true.
+    pub ground_plane: bool,
+    /// `ground_plane`: the ego camera's height above the table over the robot camera's that a
+    /// map may have. Default [0.25, 4].
+    pub ground_scale: [f32; 2],
+    /// `ground_plane`: objects standing farther from a camera than this many times its height
+    /// above the table take no part (they are placed poorly, and the floor beyond the table
+    /// would pass for more of it). Default 2.5.
+    pub ground_max_distance: f32,
     /// The robot's own arms: robot objects reaching the frame's bottom edge, and those touching
     /// them that look at least this alike (colour and feature, like `colour_weight`), are
     /// neither hypotheses nor context. 0 turns it off. Default 0.
@@ -266,6 +277,9 @@ impl Default for SceneConfig {
             transfer_scale: [0.3, 15.0],
             transfer_max_anisotropy: 4.0,
             transfer_area_ratio: 0.0,
+            ground_plane: true,
+            ground_scale: [0.25, 4.0],
+            ground_max_distance: 2.5,
             own_body_similarity: 0.0,
             ambiguous_margin: 0.05,
             axis_min_elongation: 2.5,

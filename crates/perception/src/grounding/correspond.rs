@@ -211,7 +211,7 @@ fn local_map(
         for b in a + 1..k {
             for c in b + 1..k {
                 let sample = [a, b, c].map(|i| (near[i].1.ego, near[i].1.robot));
-                let Some(map) = Affine::fit(&sample) else {
+                let Some(map) = Affine::fit(&sample, &()) else {
                     continue;
                 };
                 // Views of one surface keep its orientation; a degenerate sample gives a
@@ -252,7 +252,7 @@ fn local_map(
     // Affine, also with many matches: a homography fixed by a dozen matches close together is
     // poorly conditioned (on real photos under a homography, 169 → 178 of 180 within 5 px
     // with affine local maps).
-    Affine::fit(&pairs)
+    Affine::fit(&pairs, &())
         .map(|a| (a.apply(gaze), a.jacobian(gaze)))
         .map(|(point, jacobian)| LocalMap {
             point,
@@ -577,7 +577,7 @@ fn robust_homography(
             .iter()
             .map(|&i| (matches[i].ego, matches[i].robot))
             .collect();
-        let Some(h) = Homography::fit(&sample) else {
+        let Some(h) = Homography::fit(&sample, &()) else {
             continue;
         };
         if !orientation_kept(&h, &sample) {
@@ -598,7 +598,7 @@ fn robust_homography(
         .filter(|(_, i)| **i)
         .map(|(m, _)| (m.ego, m.robot))
         .collect();
-    if let Some(refit) = Homography::fit(&pairs).filter(|r| orientation_kept(r, &pairs)) {
+    if let Some(refit) = Homography::fit(&pairs, &()).filter(|r| orientation_kept(r, &pairs)) {
         let (refit_inliers, refit_score) = score_of(&refit);
         if refit_score >= score {
             return (Some(refit), refit_inliers, refit_score);

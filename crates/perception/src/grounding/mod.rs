@@ -17,12 +17,14 @@ mod coarse;
 mod config;
 mod correspond;
 mod fine;
+mod ground_plane;
 mod layout;
 mod scene;
 mod transfer;
 
 pub use config::{ContextModel, GroundingConfig, LayoutConfig, SceneConfig};
 pub use correspond::{CorrespondenceConfig, Transferred, ViewMatches};
+pub use ground_plane::Cameras;
 pub use layout::TieBreak;
 
 use gaze2act_messages::{PixelBox, PixelPoint};
@@ -357,7 +359,7 @@ impl Grounder {
         gaze: PixelPoint,
         robot: &RgbImage,
     ) -> Result<Grounding, PerceptionError> {
-        self.ground_with_matches(ego, gaze, robot, None)
+        self.ground_with_matches(ego, gaze, robot, None, None)
     }
 
     /// Whether sparse matches are part of grounding (`matcher:` is not `none`).
@@ -382,16 +384,18 @@ impl Grounder {
     }
 
     /// [`Self::ground`] with the robot frame prepared beforehand ([`Self::prepare_matches`]
-    /// on this very frame), or `None` to compute what is needed now.
+    /// on this very frame), or `None` to compute what is needed now; and with the two cameras'
+    /// geometry where the frames carry it (scene context on the table plane, `ground_plane`).
     pub fn ground_with_matches(
         &self,
         ego: &RgbImage,
         gaze: PixelPoint,
         robot: &RgbImage,
         prepared: Option<&PreparedMatches>,
+        cameras: Option<&Cameras>,
     ) -> Result<Grounding, PerceptionError> {
         let Some(matcher) = &self.matcher else {
-            return self.ground_appearance(ego, gaze, robot);
+            return self.ground_appearance(ego, gaze, robot, cameras);
         };
         // Bad input fails the same way with and without a matcher.
         non_empty("ego", ego)?;
@@ -439,7 +443,7 @@ impl Grounder {
         let out = match self.ground_from_matches(ego, gaze, robot, &view, objects)? {
             Some(g) => g,
             None => {
-                let mut g = self.ground_appearance(ego, gaze, robot)?;
+                let mut g = self.ground_appearance(ego, gaze, robot, cameras)?;
                 g.correspondence = Some(CorrespondenceSummary {
                     rotation_deg: view.rotation_deg,
                     matches: view.matches.len(),
@@ -466,10 +470,11 @@ impl Grounder {
         ego: &RgbImage,
         gaze: PixelPoint,
         robot: &RgbImage,
+        cameras: Option<&Cameras>,
     ) -> Result<Grounding, PerceptionError> {
         if !self.config.scene.enabled {
             let view = self.prepare_robot(robot)?;
-            return self.ground_in(ego, gaze, robot, &view);
+            return self.ground_in(ego, gaze, robot, &view, cameras);
         }
         non_empty("ego", ego)?;
         check_gaze(ego, gaze)?;
@@ -494,7 +499,7 @@ impl Grounder {
         };
         let view = view?;
         let lazy = self.pin(ego, gaze, &view.gray);
-        self.scene_then_points(ego, gaze, robot, &view, objects, &|| {
+        self.scene_then_points(ego, gaze, robot, &view, objects, cameras, &|| {
             pinned.unwrap_or_else(&lazy)
         })
     }
@@ -508,11 +513,20 @@ impl Grounder {
         robot: &RgbImage,
         view: &RobotView,
         objects: Result<Vec<scene::EgoObject>, scene::NoScene>,
+        cameras: Option<&Cameras>,
         pin: &dyn Fn() -> Option<(PixelPoint, f32)>,
     ) -> Result<Grounding, PerceptionError> {
-        match objects
-            .and_then(|o| scene::match_scene(self, o, gaze, view, &|| pin().map(|(p, _)| p)))
-        {
+        let frames = cameras
+            .map(|c| {
+                let scene = &self.config.scene;
+                c.frames(scene.ground_scale, scene.ground_max_distance)
+            })
+            .transpose()?;
+        match objects.and_then(|o| {
+            scene::match_scene(self, o, gaze, view, frames.as_ref(), &|| {
+                pin().map(|(p, _)| p)
+            })
+        }) {
             Ok(m) => return self.finish_scene(ego, gaze, robot, view, m),
             Err(why) => tracing::debug!("scene matching not used: {why}"),
         }
@@ -559,6 +573,7 @@ impl Grounder {
         gaze: PixelPoint,
         robot: &RgbImage,
         view: &RobotView,
+        cameras: Option<&Cameras>,
     ) -> Result<Grounding, PerceptionError> {
         non_empty("ego", ego)?;
         if robot.dimensions() != (view.width, view.height) {
@@ -580,7 +595,7 @@ impl Grounder {
             Err("scene matching is off (scene.enabled)".into())
         };
         let pin = self.pin(ego, gaze, &view.gray);
-        self.scene_then_points(ego, gaze, robot, view, objects, &pin)
+        self.scene_then_points(ego, gaze, robot, view, objects, cameras, &pin)
     }
 
     /// Point-prompt matching: the ego masks at the gaze against every robot candidate.

@@ -15,6 +15,7 @@ use image::RgbImage;
 use super::body::own_body;
 use super::coarse::{Reference, grow};
 use super::config::ContextModel;
+use super::ground_plane::{GroundFrames, GroundSimilarity};
 use super::transfer::{Affine, ContextFit, Homography, MapLimits, PlaneMap, Transfer};
 use super::{Grounder, RobotView, same_object};
 use crate::Mask;
@@ -52,6 +53,17 @@ impl EgoObject {
             mask,
         }
     }
+}
+
+/// The scene on the table plane (`ground_plane`): objects placed where they stand.
+struct OnPlane<'a> {
+    frames: &'a GroundFrames,
+    /// `pool` without the objects that do not stand on the plane.
+    pool: Vec<(usize, Vec<usize>)>,
+    /// Footprint pixels, indexed like the scene's objects (centroids where there is none).
+    ego: Vec<PixelPoint>,
+    robot: Vec<PixelPoint>,
+    robot_standing: Vec<bool>,
 }
 
 /// The scene-matching decision.
@@ -93,6 +105,7 @@ pub(crate) fn match_scene(
     mut objects: Vec<EgoObject>,
     gaze: PixelPoint,
     view: &RobotView,
+    ground: Option<&GroundFrames>,
     pin: &dyn Fn() -> Option<PixelPoint>,
 ) -> Result<SceneMatch, NoScene> {
     let config = &g.config().scene;
@@ -324,13 +337,57 @@ pub(crate) fn match_scene(
     let fit_each = |fit: &dyn Fn(usize) -> ContextFit| -> Vec<ContextFit> {
         hypotheses.iter().map(|&t| fit(t)).collect()
     };
-    let affine = || fit_each(&|t| transfer.fit::<Affine>(gazed, t));
+    let affine = || fit_each(&|t| transfer.fit::<Affine>(gazed, t, &()));
+    // With both cameras' geometry, the table plane seen from above: objects are placed where
+    // they stand (`GroundFrame::foot`) and only those standing on it take part.
+    let on_plane = ground.filter(|_| config.ground_plane).and_then(|frames| {
+        let ego_feet: Vec<Option<PixelPoint>> =
+            objects.iter().map(|o| frames.ego_foot(&o.mask)).collect();
+        let robot_feet: Vec<Option<PixelPoint>> = robot
+            .iter()
+            .map(|&r| frames.robot_foot(&view.candidates[r].mask))
+            .collect();
+        ego_feet[gazed]?;
+        let pool: Vec<(usize, Vec<usize>)> = pool
+            .iter()
+            .filter(|(i, _)| ego_feet[*i].is_some())
+            .map(|(i, js)| {
+                let js = js.iter().copied().filter(|&j| robot_feet[j].is_some());
+                (*i, js.collect())
+            })
+            .collect();
+        let placed = |feet: Vec<Option<PixelPoint>>, at: &[PixelPoint]| -> Vec<PixelPoint> {
+            feet.iter().zip(at).map(|(f, c)| f.unwrap_or(*c)).collect()
+        };
+        tracing::trace!("scene: ego feet {ego_feet:?}; robot feet {robot_feet:?}");
+        let robot_standing: Vec<bool> = robot_feet.iter().map(Option::is_some).collect();
+        Some(OnPlane {
+            frames,
+            pool,
+            ego: placed(ego_feet, &ego_points),
+            robot: placed(robot_feet, &robot_points),
+            robot_standing,
+        })
+    });
     let mapped: Option<Vec<ContextFit>> = match config.context {
         _ if !g.config().layout.enabled => None,
+        _ if on_plane.is_some() => {
+            let plane = on_plane.as_ref().expect("checked");
+            let on_plane = Transfer {
+                pool: &plane.pool,
+                ego: &plane.ego,
+                robot: &plane.robot,
+                ..transfer
+            };
+            Some(fit_each(&|t| match plane.robot_standing[t] {
+                true => on_plane.fit::<GroundSimilarity>(gazed, t, plane.frames),
+                false => ContextFit::default(),
+            }))
+        }
         ContextModel::Orientation => None,
         ContextModel::Transfer => Some(affine()),
         ContextModel::Homography => {
-            let fits = fit_each(&|t| transfer.fit::<Homography>(gazed, t));
+            let fits = fit_each(&|t| transfer.fit::<Homography>(gazed, t, &()));
             let fixed = fits.iter().any(|f| f.pairs.len() + 1 >= Homography::SAMPLE);
             Some(if fixed { fits } else { affine() })
         }
@@ -521,7 +578,7 @@ impl Search<'_> {
             .iter()
             .map(|&(e, r)| (self.ego[e], self.robot[r]))
             .collect();
-        let Some(fit) = Affine::fit(&pairs) else {
+        let Some(fit) = Affine::fit(&pairs, &()) else {
             return 0.0;
         };
         let tol2 = self.metric_tol * self.metric_tol;

@@ -21,11 +21,18 @@ use gaze2act_messages::PixelPoint;
 pub(crate) trait PlaneMap: Sized {
     /// Pairs (the hypothesis included) that fix a map: a minimal sample.
     const SAMPLE: usize;
+    /// What a fit knows of the two views besides the pairs (`()` for maps of pixels alone).
+    type Views;
     /// The least-squares map of at least `SAMPLE` pairs; `None` when they are degenerate.
-    fn fit(pairs: &[(PixelPoint, PixelPoint)]) -> Option<Self>;
+    fn fit(pairs: &[(PixelPoint, PixelPoint)], views: &Self::Views) -> Option<Self>;
     fn apply(&self, p: PixelPoint) -> PixelPoint;
     /// The map's linear part at `p` (row-major), `None` where `p` maps to infinity or behind it.
     fn jacobian(&self, p: PixelPoint) -> Option<[[f32; 2]; 2]>;
+    /// Whether the map could be the view change, judged at the ego objects `at` it would move.
+    /// Maps of pixels alone must keep within `limits` everywhere.
+    fn plausible(&self, limits: &MapLimits, at: &[PixelPoint]) -> bool {
+        limits.admits(self, at)
+    }
 }
 
 /// A least-squares affine map between two views' points.
@@ -39,8 +46,9 @@ pub(crate) struct Affine {
 
 impl PlaneMap for Affine {
     const SAMPLE: usize = 3;
+    type Views = ();
 
-    fn fit(pairs: &[(PixelPoint, PixelPoint)]) -> Option<Self> {
+    fn fit(pairs: &[(PixelPoint, PixelPoint)], _: &()) -> Option<Self> {
         let n = pairs.len() as f32;
         let centre = (
             pairs.iter().map(|p| p.0.u).sum::<f32>() / n,
@@ -116,10 +124,19 @@ fn normalising(points: impl Iterator<Item = PixelPoint> + Clone) -> Option<nalge
     ))
 }
 
+impl Homography {
+    /// The map `h` (ego pixels to robot pixels, homogeneous), its sign such that ego points in
+    /// front of both views have positive `w`.
+    pub(crate) fn from_matrix(h: nalgebra::Matrix3<f64>) -> Option<Self> {
+        h.iter().all(|x| x.is_finite()).then_some(Self { h })
+    }
+}
+
 impl PlaneMap for Homography {
     const SAMPLE: usize = 4;
+    type Views = ();
 
-    fn fit(pairs: &[(PixelPoint, PixelPoint)]) -> Option<Self> {
+    fn fit(pairs: &[(PixelPoint, PixelPoint)], _: &()) -> Option<Self> {
         if pairs.len() < Self::SAMPLE {
             return None;
         }
@@ -248,7 +265,12 @@ pub(crate) struct ContextFit {
 impl Transfer<'_> {
     /// The best-supported map of model `M` sending ego object `gazed` onto robot object
     /// `target`.
-    pub(crate) fn fit<M: PlaneMap>(&self, gazed: usize, target: usize) -> ContextFit {
+    pub(crate) fn fit<M: PlaneMap>(
+        &self,
+        gazed: usize,
+        target: usize,
+        views: &M::Views,
+    ) -> ContextFit {
         let anchor = (self.ego[gazed], self.robot[target]);
         let flat: Vec<(usize, usize)> = self
             .pool
@@ -267,6 +289,7 @@ impl Transfer<'_> {
             &mut sample,
             &mut vec![(gazed, target)],
             &at,
+            views,
             &mut best,
         );
         // Refit on everything the best map explains: a minimal sample carries all its noise.
@@ -277,7 +300,7 @@ impl Transfer<'_> {
                     .iter()
                     .map(|&(i, j)| (self.ego[i], self.robot[j])),
             );
-            if let Some(map) = M::fit(&pairs)
+            if let Some(map) = M::fit(&pairs, views)
                 .filter(|m| self.keeps_anchor(m, anchor, &at) && self.sized_alike(m, gazed, target))
             {
                 let refit = self.score(&map, target);
@@ -299,11 +322,13 @@ impl Transfer<'_> {
         sample: &mut Vec<(PixelPoint, PixelPoint)>,
         used: &mut Vec<(usize, usize)>,
         at: &[PixelPoint],
+        views: &M::Views,
         best: &mut ContextFit,
     ) {
         if sample.len() == M::SAMPLE {
-            if let Some(map) = M::fit(sample).filter(|m| {
-                self.limits.admits(m, at) && used.iter().all(|&(i, j)| self.sized_alike(m, i, j))
+            if let Some(map) = M::fit(sample, views).filter(|m| {
+                m.plausible(&self.limits, at)
+                    && used.iter().all(|&(i, j)| self.sized_alike(m, i, j))
             }) {
                 let fit = self.score(&map, used[0].1);
                 if fit.score > best.score {
@@ -321,7 +346,7 @@ impl Transfer<'_> {
             }
             sample.push((self.ego[i], self.robot[j]));
             used.push((i, j));
-            self.enumerate::<M>(flat, k + 1, sample, used, at, best);
+            self.enumerate::<M>(flat, k + 1, sample, used, at, views, best);
             used.pop();
             sample.pop();
         }
@@ -336,7 +361,7 @@ impl Transfer<'_> {
     ) -> bool {
         let p = map.apply(anchor.0);
         let d2 = (p.u - anchor.1.u).powi(2) + (p.v - anchor.1.v).powi(2);
-        d2 < self.tol_px * self.tol_px && self.limits.admits(map, at)
+        d2 < self.tol_px * self.tol_px && map.plausible(&self.limits, at)
     }
 
     /// Whether robot object `j` has about the area the map gives ego object `i`: a map that
@@ -463,14 +488,14 @@ mod tests {
             vec![(1, vec![0, 1]), (2, vec![2, 5]), (3, vec![3]), (4, vec![4])];
         // robot_of scales areas by 2 × 1.5 = 3.
         let transfer = context(&sims, &pool, &ego, &robot, &[300.0; 6], 2.0);
-        let right = transfer.fit::<Affine>(0, 0);
-        let wrong = transfer.fit::<Affine>(0, 1);
+        let right = transfer.fit::<Affine>(0, 0, &());
+        let wrong = transfer.fit::<Affine>(0, 1, &());
         assert_eq!(right.pairs.len(), 4, "{right:?}");
         assert!(right.pairs.contains(&(1, 1)) && right.pairs.contains(&(2, 2)));
         assert!(right.score > wrong.score + 0.3, "{right:?} vs {wrong:?}");
         // An affine view is a homography too, and four context objects are enough to fix one.
-        let right = transfer.fit::<Homography>(0, 0);
-        let wrong = transfer.fit::<Homography>(0, 1);
+        let right = transfer.fit::<Homography>(0, 0, &());
+        let wrong = transfer.fit::<Homography>(0, 1, &());
         assert_eq!(right.pairs.len(), 4, "{right:?}");
         assert!(right.score > wrong.score + 0.3, "{right:?} vs {wrong:?}");
     }
@@ -499,7 +524,11 @@ mod tests {
         // robot_of scales areas by 2 × 1.5 = 3.
         let robot_area = [300.0, 300.0, 300.0, 300.0, 300.0, 1200.0];
         let fit = |max_area_ratio: f32| {
-            context(&sims, &pool, &ego, &robot, &robot_area, max_area_ratio).fit::<Affine>(0, 0)
+            context(&sims, &pool, &ego, &robot, &robot_area, max_area_ratio).fit::<Affine>(
+                0,
+                0,
+                &(),
+            )
         };
         assert_eq!(fit(0.0).pairs.len(), 4, "the check off: the tile counts");
         let checked = fit(2.0);
@@ -523,8 +552,8 @@ mod tests {
             p(160.0, 150.0),
         ];
         let pairs: Vec<_> = ego.iter().map(|&e| (e, perspective(e))).collect();
-        let h = Homography::fit(&pairs[..4]).unwrap();
-        let a = Affine::fit(&pairs[..4]).unwrap();
+        let h = Homography::fit(&pairs[..4], &()).unwrap();
+        let a = Affine::fit(&pairs[..4], &()).unwrap();
         let err = |m: &dyn Fn(PixelPoint) -> PixelPoint| {
             let (e, r) = pairs[4];
             let q = m(e);
@@ -539,7 +568,7 @@ mod tests {
         };
         assert!(limits.admits(&h, &ego));
         // Least squares over more pairs than a sample still recovers it.
-        let all = Homography::fit(&pairs).unwrap();
+        let all = Homography::fit(&pairs, &()).unwrap();
         assert!(err(&|e| all.apply(e)) < 0.01);
     }
 
@@ -549,9 +578,9 @@ mod tests {
             .map(|k| p(10.0 * k as f32, 5.0 * k as f32))
             .map(|e| (e, perspective(e)))
             .collect();
-        assert!(Homography::fit(&pairs).is_none());
+        assert!(Homography::fit(&pairs, &()).is_none());
         assert!(
-            Homography::fit(&pairs[..3]).is_none(),
+            Homography::fit(&pairs[..3], &()).is_none(),
             "three pairs fix none"
         );
     }
@@ -561,13 +590,13 @@ mod tests {
         let ego = [p(0.0, 0.0), p(100.0, 0.0), p(0.0, 100.0)];
         let mirrored = [p(0.0, 0.0), p(-100.0, 0.0), p(0.0, 100.0)];
         let pairs: Vec<_> = ego.iter().copied().zip(mirrored).collect();
-        let map = Affine::fit(&pairs).unwrap();
+        let map = Affine::fit(&pairs, &()).unwrap();
         let limits = MapLimits {
             scale: (0.1, 10.0),
             max_anisotropy: 10.0,
         };
         assert!(!limits.admits(&map, &ego));
         let turned: Vec<_> = ego.iter().map(|&e| (e, robot_of(e))).collect();
-        assert!(limits.admits(&Affine::fit(&turned).unwrap(), &ego));
+        assert!(limits.admits(&Affine::fit(&turned, &()).unwrap(), &ego));
     }
 }
