@@ -15,6 +15,9 @@ grounding:
   # them (transfer_area_ratio), and what is left of the context is still noisy enough that the
   # gazed object's own appearance weighs twice the default. Together, on the dev suite and the
   # second draw: correct 40 + 37 → 44 + 38 of 112, wrong 12 + 17 → 8 + 16 (configs/eval/README.md).
+  # Where the frames carry camera geometry (sim-scene, the eval cases) the context is matched on
+  # the table plane (`ground_plane`, its defaults) and weighs more (`ground_appearance_weight`
+  # 2): three draws 121 → 137 of 168 correct, 37 → 18 wrong; the gate 20 → 23 of 27.
   scene:
     click_merge_ratio: 2.0
     own_body_similarity: 0.85

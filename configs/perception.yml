@@ -11,6 +11,10 @@ grounding:
   # The built-in, weight-free CPU backends (docs/ARCHITECTURE.md, "Grounding").
   features: { backend: handcrafted }
   segmenter: { backend: graph }
+  # The graph's candidates place objects too loosely for the table-plane context (frames with
+  # camera geometry): object-level selection 37/56 and 19/27 on the gate with it, 38/56 and
+  # 20/27 without (configs/eval/README.md). The live rig's devices send no geometry anyway.
+  scene: { ground_plane: false }
 
 fixation:
   max_velocity_px_s: 400   # ego px/s; faster samples are saccades

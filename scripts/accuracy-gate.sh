@@ -35,7 +35,10 @@ GATES=(
 HOMOGRAPHY_MIN=0.91   # measured 36/36 = 1.000 of points within 5 px (xfeat)
 STEREO_MIN=0.73       # measured 25/30 = 0.833 within 5 px (xfeat)
 OBJECT_MIN=0.62       # measured 20/27 = 0.741 intent (weight-free default)
-SIMSAM_OBJECT_MIN=0.62  # measured 20/27 = 0.741 intent (the learned segmenter, the simulated dataflows' default)
+SIMSAM_OBJECT_MIN=0.73  # measured 23/27 = 0.852 intent (the learned segmenter, the simulated dataflows' default; table-plane context)
+
+# Bumped when `eval cases` writes fields older cases lack (2: each view's camera geometry).
+CASES_FORMAT=2
 
 failed=0
 for gate in "${GATES[@]}"; do
@@ -45,13 +48,15 @@ for gate in "${GATES[@]}"; do
   bounds="${bounds//@OBJECT_MIN@/$OBJECT_MIN}"
   bounds="${bounds//@SIMSAM_OBJECT_MIN@/$SIMSAM_OBJECT_MIN}"
   dir="$OUT/${name%%+*}"
-  # The cases are remade when missing or made by other arguments (`made-by` records them).
-  if [ ! -s "$dir/cases.jsonl" ] || [ "$(cat "$dir/made-by" 2>/dev/null)" != "$make" ]; then
+  # The cases are remade when missing or made by other arguments or an older case format
+  # (`made-by` records both).
+  stamp="$CASES_FORMAT $make"
+  if [ ! -s "$dir/cases.jsonl" ] || [ "$(cat "$dir/made-by" 2>/dev/null)" != "$stamp" ]; then
     rm -rf "$dir"
     log "$name: generating cases"
     # shellcheck disable=SC2086  # `make` is a word list by design
     "$G2A" eval cases $make --out "$dir" > /dev/null
-    printf '%s' "$make" > "$dir/made-by"
+    printf '%s' "$stamp" > "$dir/made-by"
   fi
   rm -rf "$dir/pred"
   mkdir -p "$dir/pred"

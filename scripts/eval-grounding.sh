@@ -33,7 +33,12 @@ log() { printf '\033[1m[eval]\033[0m %s\n' "$*" >&2; }
 
 for suite in $SUITES; do
   dir="$OUT/$suite"
-  if [ "${EVAL_REGEN:-0}" = 1 ] || [ ! -s "$dir/cases.jsonl" ]; then
+  # Simulated cases made before they carried each view's camera geometry are remade.
+  stale=0
+  case "$suite" in stereo | homography) ;; *)
+    [ -s "$dir/cases.jsonl" ] && ! grep -q '"ego_camera"' "$dir/cases.jsonl" && stale=1 ;;
+  esac
+  if [ "${EVAL_REGEN:-0}" = 1 ] || [ ! -s "$dir/cases.jsonl" ] || [ "$stale" = 1 ]; then
     rm -rf "$dir"
     if [ "$suite" = stereo ]; then
       log "$suite: generating cases"

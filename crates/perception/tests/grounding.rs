@@ -2,9 +2,9 @@
 //! side (rotated 180° and scaled), objects that differ by colour, and identical twins that only
 //! the layout can tell apart.
 
-use gaze2act_messages::PixelPoint;
+use gaze2act_messages::{CameraGeometry, PixelPoint};
 use gaze2act_perception::grounding::TieBreak;
-use gaze2act_perception::{Grounder, GroundingConfig, Mask};
+use gaze2act_perception::{Cameras, Grounder, GroundingConfig, Mask};
 use image::{Rgb, RgbImage};
 
 /// An object: centre (table units 0..1), radius, colour.
@@ -151,4 +151,32 @@ fn bad_input_is_refused_with_a_reason() {
             .ground(&ego, PixelPoint::new(100.0, 100.0), &blank)
             .is_err()
     );
+}
+
+#[test]
+fn unusable_camera_geometry_and_settings_are_named() {
+    let (ego, _) = render(&SCENE, 320, 320, 220.0, false);
+    let (robot, _) = render(&SCENE, 640, 480, 420.0, true);
+    let grounder = Grounder::new(GroundingConfig::default()).unwrap();
+    let camera = CameraGeometry {
+        focal_px: [300.0, 300.0],
+        principal_px: [160.0, 160.0],
+        gravity: [0.0, 0.6, 0.8],
+    };
+    let cameras = Cameras {
+        ego: CameraGeometry {
+            focal_px: [f32::NAN, 300.0],
+            ..camera
+        },
+        robot: camera,
+    };
+    let gaze = ego_gaze(&SCENE, 0, 320, 320, 220.0);
+    let err = grounder
+        .ground_with_matches(&ego, gaze, &robot, None, Some(&cameras))
+        .unwrap_err();
+    assert!(err.to_string().contains("ego camera"), "{err}");
+    let mut config = GroundingConfig::default();
+    config.scene.ground_scale = [2.0, 1.0];
+    let err = Grounder::new(config).err().expect("refused").to_string();
+    assert!(err.contains("ground_scale"), "{err}");
 }

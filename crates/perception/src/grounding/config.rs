@@ -225,6 +225,10 @@ pub struct SceneConfig {
     /// above the table take no part (they are placed poorly, and the floor beyond the table
     /// would pass for more of it). Default 2.5.
     pub ground_max_distance: f32,
+    /// `appearance_weight` where the context is on the table plane: two pairs fix its map and
+    /// four or five agree, so the context deserves more say than a homography of pixels'.
+    /// Default 2.
+    pub ground_appearance_weight: f32,
     /// The robot's own arms: robot objects reaching the frame's bottom edge, and those touching
     /// them that look at least this alike (colour and feature, like `colour_weight`), are
     /// neither hypotheses nor context. 0 turns it off. Default 0.
@@ -280,6 +284,7 @@ impl Default for SceneConfig {
             ground_plane: true,
             ground_scale: [0.25, 4.0],
             ground_max_distance: 2.5,
+            ground_appearance_weight: 2.0,
             own_body_similarity: 0.0,
             ambiguous_margin: 0.05,
             axis_min_elongation: 2.5,

@@ -220,6 +220,15 @@ impl Grounder {
             config.ambiguous_margin >= 0.0 && config.twin_margin >= config.ambiguous_margin,
             "need 0 ≤ ambiguous_margin ≤ twin_margin",
         )?;
+        let [lo, hi] = config.scene.ground_scale;
+        check(
+            lo > 0.0 && lo <= hi && hi.is_finite(),
+            "scene.ground_scale must be [low, high] with 0 < low ≤ high",
+        )?;
+        check(
+            config.scene.ground_max_distance > 0.0,
+            "scene.ground_max_distance must be > 0 (camera heights)",
+        )?;
         config.correspondence.validate()?;
         let features = config.features.build()?;
         let segmenter = config.segmenter.build()?;

@@ -392,6 +392,10 @@ pub(crate) fn match_scene(
             Some(if fixed { fits } else { affine() })
         }
     };
+    let appearance_weight = match on_plane {
+        Some(_) if mapped.is_some() => config.ground_appearance_weight,
+        _ => config.appearance_weight,
+    };
     let mut scored: Vec<(usize, f32, usize)> = Vec::new();
     for (h, &t) in hypotheses.iter().enumerate() {
         // (score, agreeing context objects, their pairs); with the layout off, appearance
@@ -437,11 +441,7 @@ pub(crate) fn match_scene(
                 ))
                 .collect::<Vec<_>>()
         );
-        scored.push((
-            t,
-            config.appearance_weight * sims[gazed][t] + context,
-            agreeing,
-        ));
+        scored.push((t, appearance_weight * sims[gazed][t] + context, agreeing));
     }
     scored.sort_by(|a, b| b.1.total_cmp(&a.1));
     let (chosen, best_score, context) = scored[0];
