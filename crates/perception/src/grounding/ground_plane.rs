@@ -327,35 +327,40 @@ mod tests {
         (0.65, 0.2),
     ];
 
-    #[test]
-    fn two_pairs_fix_the_map_of_the_whole_table() {
+    /// Each table point as both cameras see it.
+    fn table_pairs() -> Vec<(PixelPoint, PixelPoint)> {
         let (e, r) = (wearer(), robot());
-        let pairs: Vec<_> = TABLE
+        TABLE
             .iter()
             .map(|&w| (e.project(w), r.project(w)))
-            .collect();
+            .collect()
+    }
+
+    fn distance(a: PixelPoint, b: PixelPoint) -> f32 {
+        ((a.u - b.u).powi(2) + (a.v - b.v).powi(2)).sqrt()
+    }
+
+    #[test]
+    fn two_pairs_fix_the_map_of_the_whole_table() {
+        let pairs = table_pairs();
         let map = GroundSimilarity::fit(&pairs[..2], &frames()).expect("a map");
         for (ego, robot) in &pairs[2..] {
             let p = map.apply(*ego);
-            let error = ((p.u - robot.u).powi(2) + (p.v - robot.v).powi(2)).sqrt();
-            assert!(error < 0.05, "{ego:?} -> {p:?}, not {robot:?}");
+            assert!(
+                distance(p, *robot) < 0.05,
+                "{ego:?} -> {p:?}, not {robot:?}"
+            );
         }
     }
 
     #[test]
     fn swapped_twins_fit_no_map_the_others_agree_with() {
-        let (e, r) = (wearer(), robot());
-        let pairs: Vec<_> = TABLE
-            .iter()
-            .map(|&w| (e.project(w), r.project(w)))
-            .collect();
+        let pairs = table_pairs();
         let swapped = [(pairs[0].0, pairs[1].1), (pairs[1].0, pairs[0].1)];
         if let Some(map) = GroundSimilarity::fit(&swapped, &frames()) {
             for (ego, robot) in &pairs[2..] {
-                let p = map.apply(*ego);
-                let error = ((p.u - robot.u).powi(2) + (p.v - robot.v).powi(2)).sqrt();
                 assert!(
-                    error > 40.0,
+                    distance(map.apply(*ego), *robot) > 40.0,
                     "{ego:?} lands on its object under the wrong map"
                 );
             }
@@ -364,11 +369,7 @@ mod tests {
 
     #[test]
     fn a_scale_outside_the_heights_ratio_is_no_view() {
-        let (e, r) = (wearer(), robot());
-        let pairs: Vec<_> = TABLE
-            .iter()
-            .map(|&w| (e.project(w), r.project(w)))
-            .collect();
+        let pairs = table_pairs();
         let mut tight = frames();
         tight.scale = [2.0, 4.0];
         assert!(
@@ -415,8 +416,7 @@ mod tests {
                 let mask = cylinder(&pose, at, 0.04, 0.1);
                 let truth = pose.project(at);
                 let foot = frame.foot(&mask, 10.0).expect("a foot");
-                let off =
-                    |p: PixelPoint| ((p.u - truth.u).powi(2) + (p.v - truth.v).powi(2)).sqrt();
+                let off = |p: PixelPoint| distance(p, truth);
                 let centroid = mask.centroid().unwrap();
                 assert!(
                     off(foot) < 3.0,

@@ -515,6 +515,7 @@ impl Grounder {
 
     /// Scene matching with the ego objects, else point-prompt matching (on a view with every
     /// candidate, described now if `view` has only the whole objects).
+    #[allow(clippy::too_many_arguments)] // the two grounding paths' shared tail
     fn scene_then_points(
         &self,
         ego: &RgbImage,
