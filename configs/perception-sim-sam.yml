@@ -17,7 +17,9 @@ grounding:
   # second draw: correct 40 + 37 → 44 + 38 of 112, wrong 12 + 17 → 8 + 16 (configs/eval/README.md).
   # Where the frames carry camera geometry (sim-scene, the eval cases) the context is matched on
   # the table plane (`ground_plane`, its defaults) and weighs more (`ground_appearance_weight`
-  # 2): three draws 121 → 137 of 168 correct, 37 → 18 wrong; the gate 20 → 23 of 27.
+  # 2): three draws 121 → 137 of 168 correct, 37 → 18 wrong; the gate 20 → 23 of 27. Context
+  # pairs whose footprint widths disagree by more than ×1.6 (`ground_width_ratio`, the
+  # default) are not explained by a map: 137 → 139 correct, 18 → 15 wrong, gate 23/27, 1 wrong.
   scene:
     click_merge_ratio: 2.0
     own_body_similarity: 0.85

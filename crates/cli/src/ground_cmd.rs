@@ -182,18 +182,23 @@ fn run_batch(grounder: &Grounder, batch: &Path) -> Result<()> {
 }
 
 fn parse_gaze(text: &str) -> Result<PixelPoint> {
+    parse_pixel(text, "--gaze", "ego-image pixels")
+}
+
+/// `U,V` of option `flag` as a finite pixel (`what`: whose pixels, for the error).
+pub(crate) fn parse_pixel(text: &str, flag: &str, what: &str) -> Result<PixelPoint> {
     let parts: Vec<&str> = text.split(',').map(str::trim).collect();
     let [u, v] = parts.as_slice() else {
-        bail!("--gaze `{text}` must be `U,V` (ego-image pixels)");
+        bail!("{flag} `{text}` must be `U,V` ({what})");
     };
     let (u, v): (f32, f32) = (
         u.parse()
-            .with_context(|| format!("gaze U `{u}` is not a number"))?,
+            .with_context(|| format!("{flag} U `{u}` is not a number"))?,
         v.parse()
-            .with_context(|| format!("gaze V `{v}` is not a number"))?,
+            .with_context(|| format!("{flag} V `{v}` is not a number"))?,
     );
     if !u.is_finite() || !v.is_finite() {
-        bail!("gaze ({u}, {v}) is not finite");
+        bail!("{flag} ({u}, {v}) is not finite");
     }
     Ok(PixelPoint::new(u, v))
 }

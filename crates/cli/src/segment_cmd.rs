@@ -8,7 +8,7 @@ use gaze2act_perception::segment::Segmenter;
 use gaze2act_perception::{Mask, PerceptionConfig};
 use serde_json::json;
 
-use crate::ground_cmd::read_rgb;
+use crate::ground_cmd::{parse_pixel, read_rgb};
 
 /// Segment one image automatically and draw the masks.
 #[derive(Debug, clap::Args)]
@@ -16,6 +16,7 @@ use crate::ground_cmd::read_rgb;
   gaze2act segment --image robot.png --out objects.png --out-json objects.json
   gaze2act segment --image robot.png --candidates --config configs/perception.yml --out all.png
   gaze2act segment --image robot.png --out objects.png --out-masks masks/
+  gaze2act segment --image robot.png --point 446,227 --config configs/perception-sim-sam.yml --out click.png
 
 OUT.json: [{\"index\":i,\"area\":px,\"bbox\":[x0,y0,x1,y1],\"centroid\":[u,v]}, …] (bbox max exclusive),
 in the order the overlay numbers them by colour.")]
@@ -27,8 +28,11 @@ pub struct SegmentArgs {
     #[arg(long)]
     config: Option<PathBuf>,
     /// Every candidate granularity instead of the whole objects only.
-    #[arg(long)]
+    #[arg(long, conflicts_with = "point")]
     candidates: bool,
+    /// A click instead of automatic mode: the masks the point prompt answers, finest first.
+    #[arg(long, value_name = "U,V")]
+    point: Option<String>,
     /// Where to write the overlay (each mask tinted in its own colour and outlined).
     #[arg(long)]
     out: PathBuf,
@@ -53,11 +57,15 @@ pub(crate) fn configured_segmenter(path: Option<&Path>) -> Result<Box<dyn Segmen
 pub fn run(args: SegmentArgs) -> Result<()> {
     let segmenter = configured_segmenter(args.config.as_deref())?;
     let image = read_rgb(&args.image, "input")?;
-    let found = segmenter.automatic(&image)?;
-    let mut masks = if args.candidates {
-        found.candidates
-    } else {
-        found.objects
+    let point = args
+        .point
+        .as_deref()
+        .map(|p| parse_pixel(p, "--point", "pixels of --image"))
+        .transpose()?;
+    let mut masks = match point {
+        Some(p) => segmenter.at_point(&image, p)?,
+        None if args.candidates => segmenter.automatic(&image)?.candidates,
+        None => segmenter.automatic(&image)?.objects,
     };
     // Largest first, so small masks are drawn over the ones that contain them.
     masks.sort_by_key(|m| std::cmp::Reverse(m.area()));
@@ -95,10 +103,10 @@ pub fn run(args: SegmentArgs) -> Result<()> {
     eprintln!(
         "{} {} in {}",
         masks.len(),
-        if args.candidates {
-            "candidates"
-        } else {
-            "objects"
+        match (point, args.candidates) {
+            (Some(_), _) => "masks at the point",
+            (None, true) => "candidates",
+            (None, false) => "objects",
         },
         args.image.display()
     );

@@ -229,6 +229,10 @@ pub struct SceneConfig {
     /// four or five agree, so the context deserves more say than a homography of pixels'.
     /// Default 2.
     pub ground_appearance_weight: f32,
+    /// `ground_plane`: a context pair fits a plane map only if the robot object's footprint is
+    /// within this factor of the width the map gives the ego object's (objects keep their
+    /// width across views; a partly hidden one looks narrower). 0 turns the check off.
+    pub ground_width_ratio: f32,
     /// The robot's own arms: robot objects reaching the frame's bottom edge, and those touching
     /// them that look at least this alike (colour and feature, like `colour_weight`), are
     /// neither hypotheses nor context. 0 turns it off. Default 0.
@@ -285,6 +289,7 @@ impl Default for SceneConfig {
             ground_scale: [0.25, 4.0],
             ground_max_distance: 2.5,
             ground_appearance_weight: 2.0,
+            ground_width_ratio: 1.6,
             own_body_similarity: 0.0,
             ambiguous_margin: 0.05,
             axis_min_elongation: 2.5,

@@ -101,7 +101,7 @@ impl GroundFrame {
         (r.z > MIN_DOWNWARD * r.xy().norm().max(1.0)).then(|| (r.x / r.z, r.y / r.z))
     }
 
-    /// Where the object of `mask` stands: the centre of its footprint, seen as a pixel. An
+    /// Where the object of `mask` stands: its footprint, the centre seen as a pixel. An
     /// object's centroid is above the table, and its ray meets the plane behind the object by
     /// a distance that depends on the view; the footprint does not. Taken as a disc: its
     /// nearest point is the mask's nearest ray-plane point (the object's bottom edge), its
@@ -110,7 +110,7 @@ impl GroundFrame {
     /// it stands farther than `max_distance` camera heights away: a pixel's error moves a point
     /// at distance d by (1 + d²) heights per focal length, so far objects are poorly placed
     /// (and the floor beyond the table looks like a table seen from far away).
-    pub(crate) fn foot(&self, mask: &Mask, max_distance: f64) -> Option<PixelPoint> {
+    pub(crate) fn foot(&self, mask: &Mask, max_distance: f64) -> Option<Footprint> {
         // A stray speck below the object would be taken for its bottom edge.
         let mask = &mask.largest_component();
         let bbox = mask.bbox()?;
@@ -143,8 +143,21 @@ impl GroundFrame {
         }
         let (s, c) = (heading + (lo + hi) / 2.0).sin_cos();
         let p = self.from_plane * Vector3::new(distance * c, distance * s, 1.0);
-        (p.z.abs() > 1e-12).then(|| PixelPoint::new((p.x / p.z) as f32, (p.y / p.z) as f32))
+        (p.z.abs() > 1e-12).then(|| Footprint {
+            at: PixelPoint::new((p.x / p.z) as f32, (p.y / p.z) as f32),
+            radius: (distance * half.sin()) as f32,
+        })
     }
+}
+
+/// Where an object stands on the plane.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct Footprint {
+    /// The footprint's centre, as the pixel that sees it.
+    pub at: PixelPoint,
+    /// Its radius, in camera heights: an upright object's width, which no view changes (its
+    /// area does: a bottle seen from above is a disc, from the side a long box).
+    pub radius: f32,
 }
 
 /// The two views' plane frames and the similarity scales worth trying.
@@ -160,12 +173,12 @@ pub(crate) struct GroundFrames {
 
 impl GroundFrames {
     /// [`GroundFrame::foot`] in the ego view, within `max_distance`.
-    pub(crate) fn ego_foot(&self, mask: &Mask) -> Option<PixelPoint> {
+    pub(crate) fn ego_foot(&self, mask: &Mask) -> Option<Footprint> {
         self.ego.foot(mask, self.max_distance)
     }
 
     /// [`GroundFrame::foot`] in the robot view, within `max_distance`.
-    pub(crate) fn robot_foot(&self, mask: &Mask) -> Option<PixelPoint> {
+    pub(crate) fn robot_foot(&self, mask: &Mask) -> Option<Footprint> {
         self.robot.foot(mask, self.max_distance)
     }
 }
@@ -174,6 +187,8 @@ impl GroundFrames {
 #[derive(Debug, Clone)]
 pub(crate) struct GroundSimilarity {
     pixels: Homography,
+    /// Robot plane units per ego plane unit.
+    scale: f32,
 }
 
 impl PlaneMap for GroundSimilarity {
@@ -221,7 +236,10 @@ impl PlaneMap for GroundSimilarity {
         );
         let similarity = Matrix3::new(ar, -ai, t.0, ai, ar, t.1, 0.0, 0.0, 1.0);
         let h = views.robot.from_plane * similarity * views.ego.to_plane;
-        Homography::from_matrix(h).map(|pixels| Self { pixels })
+        Homography::from_matrix(h).map(|pixels| Self {
+            pixels,
+            scale: scale as f32,
+        })
     }
 
     fn apply(&self, p: PixelPoint) -> PixelPoint {
@@ -239,6 +257,10 @@ impl PlaneMap for GroundSimilarity {
         self.pixels.jacobian(p)
     }
 
+    fn plane_scale(&self) -> Option<f32> {
+        Some(self.scale)
+    }
+
     /// A similarity of the plane within the heights' ratio (checked by `fit`) is a view change
     /// wherever it sends the objects: pixel stretch limits would reject the true map for an
     /// object it sends out of the robot's view, or onto its horizon.
@@ -250,6 +272,7 @@ impl PlaneMap for GroundSimilarity {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::grounding::transfer::Transfer;
 
     /// A camera `height` m above the table at plane position `at`, turned `yaw` about the
     /// vertical and pitched `pitch` down from the horizon; 640×480 with a 500 px focal length.
@@ -379,6 +402,50 @@ mod tests {
         assert!(GroundSimilarity::fit(&pairs, &frames()).is_some());
     }
 
+    #[test]
+    fn a_context_object_of_another_width_is_not_explained() {
+        // Five cups of 4 cm radius; in the robot view the fourth is a bottle cap of half that
+        // width standing where the cup would be.
+        let pairs = table_pairs();
+        let ego_radius = [0.04 / wearer().height; 5].map(|r| r as f32);
+        let mut robot_radius = [0.04 / robot().height; 5].map(|r| r as f32);
+        let (ego, robot): (Vec<PixelPoint>, Vec<PixelPoint>) = pairs.into_iter().unzip();
+        robot_radius[3] /= 2.0;
+        let sims: Vec<Vec<f32>> = (0..5)
+            .map(|e| (0..5).map(|r| if e == r { 0.9 } else { 0.0 }).collect())
+            .collect();
+        let pool: Vec<(usize, Vec<usize>)> = (1..5).map(|i| (i, vec![i])).collect();
+        let different = |a: usize, b: usize| a != b;
+        let transfer = |max_width_ratio: f32| {
+            let fit = Transfer {
+                sims: &sims,
+                pool: &pool,
+                ego: &ego,
+                robot: &robot,
+                distinct: &different,
+                min_sim: 0.6,
+                inlier_gain: 0.1,
+                tol_px: 20.0,
+                limits: MapLimits {
+                    scale: (0.1, 10.0),
+                    max_anisotropy: 10.0,
+                },
+                ego_area: &[100.0; 5],
+                robot_area: &[100.0; 5],
+                max_area_ratio: 0.0,
+                widths: Some((&ego_radius, &robot_radius)),
+                max_width_ratio,
+            }
+            .fit::<GroundSimilarity>(0, 0, &frames());
+            let mut explained: Vec<usize> = fit.pairs.iter().map(|&(i, _)| i).collect();
+            explained.sort();
+            explained
+        };
+        assert_eq!(transfer(1.6), [1, 2, 4], "the cap is not the cup");
+        assert_eq!(transfer(0.0), [1, 2, 3, 4], "widths not compared");
+        assert_eq!(transfer(2.5), [1, 2, 3, 4], "half the width is within 2.5");
+    }
+
     /// The mask of an upright cylinder (radius, height) standing at `at`, as `pose` sees it.
     fn cylinder(pose: &Pose, at: (f64, f64), radius: f64, height: f64) -> Mask {
         let to_world = pose.world_to_camera().transpose();
@@ -415,7 +482,12 @@ mod tests {
             for at in TABLE {
                 let mask = cylinder(&pose, at, 0.04, 0.1);
                 let truth = pose.project(at);
-                let foot = frame.foot(&mask, 10.0).expect("a foot");
+                let Footprint { at: foot, radius } = frame.foot(&mask, 10.0).expect("a foot");
+                let metres = radius as f64 * pose.height;
+                assert!(
+                    (metres - 0.04).abs() < 0.006,
+                    "{at:?}: radius {metres} m, the cylinder's is 0.04 m"
+                );
                 let off = |p: PixelPoint| distance(p, truth);
                 let centroid = mask.centroid().unwrap();
                 assert!(

@@ -229,6 +229,11 @@ impl Grounder {
             config.scene.ground_max_distance > 0.0,
             "scene.ground_max_distance must be > 0 (camera heights)",
         )?;
+        let ratio = config.scene.ground_width_ratio;
+        check(
+            ratio == 0.0 || ratio >= 1.0,
+            "scene.ground_width_ratio must be 0 (off) or at least 1",
+        )?;
         config.correspondence.validate()?;
         let features = config.features.build()?;
         let segmenter = config.segmenter.build()?;

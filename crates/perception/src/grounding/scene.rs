@@ -15,7 +15,7 @@ use image::RgbImage;
 use super::body::own_body;
 use super::coarse::{Reference, grow};
 use super::config::ContextModel;
-use super::ground_plane::{GroundFrames, GroundSimilarity};
+use super::ground_plane::{Footprint, GroundFrames, GroundSimilarity};
 use super::transfer::{Affine, ContextFit, Homography, MapLimits, PlaneMap, Transfer};
 use super::{Grounder, RobotView, same_object};
 use crate::Mask;
@@ -63,6 +63,9 @@ struct OnPlane<'a> {
     /// Footprint pixels, indexed like the scene's objects (centroids where there is none).
     ego: Vec<PixelPoint>,
     robot: Vec<PixelPoint>,
+    /// Footprint radii (camera heights; 0 where there is no footprint).
+    ego_radius: Vec<f32>,
+    robot_radius: Vec<f32>,
     robot_standing: Vec<bool>,
 }
 
@@ -331,6 +334,8 @@ pub(crate) fn match_scene(
         ego_area: &ego_area,
         robot_area: &robot_area,
         max_area_ratio: config.transfer_area_ratio,
+        widths: None,
+        max_width_ratio: config.ground_width_ratio,
     };
     // Homography context where the scene has the objects to fix one (a minimal sample is the
     // hypothesis and three more); with fewer, every hypothesis is judged by affine maps.
@@ -341,9 +346,9 @@ pub(crate) fn match_scene(
     // With both cameras' geometry, the table plane seen from above: objects are placed where
     // they stand (`GroundFrame::foot`) and only those standing on it take part.
     let on_plane = ground.filter(|_| config.ground_plane).and_then(|frames| {
-        let ego_feet: Vec<Option<PixelPoint>> =
+        let ego_feet: Vec<Option<Footprint>> =
             objects.iter().map(|o| frames.ego_foot(&o.mask)).collect();
-        let robot_feet: Vec<Option<PixelPoint>> = robot
+        let robot_feet: Vec<Option<Footprint>> = robot
             .iter()
             .map(|&r| frames.robot_foot(&view.candidates[r].mask))
             .collect();
@@ -356,17 +361,24 @@ pub(crate) fn match_scene(
                 (*i, js.collect())
             })
             .collect();
-        let placed = |feet: Vec<Option<PixelPoint>>, at: &[PixelPoint]| -> Vec<PixelPoint> {
-            feet.iter().zip(at).map(|(f, c)| f.unwrap_or(*c)).collect()
+        let placed = |feet: &[Option<Footprint>], at: &[PixelPoint]| -> Vec<PixelPoint> {
+            feet.iter()
+                .zip(at)
+                .map(|(f, c)| f.map_or(*c, |f| f.at))
+                .collect()
+        };
+        let radii = |feet: &[Option<Footprint>]| -> Vec<f32> {
+            feet.iter().map(|f| f.map_or(0.0, |f| f.radius)).collect()
         };
         tracing::trace!("scene: ego feet {ego_feet:?}; robot feet {robot_feet:?}");
-        let robot_standing: Vec<bool> = robot_feet.iter().map(Option::is_some).collect();
         Some(OnPlane {
             frames,
             pool,
-            ego: placed(ego_feet, &ego_points),
-            robot: placed(robot_feet, &robot_points),
-            robot_standing,
+            ego: placed(&ego_feet, &ego_points),
+            robot: placed(&robot_feet, &robot_points),
+            ego_radius: radii(&ego_feet),
+            robot_radius: radii(&robot_feet),
+            robot_standing: robot_feet.iter().map(Option::is_some).collect(),
         })
     });
     let mapped: Option<Vec<ContextFit>> = match config.context {
@@ -377,6 +389,7 @@ pub(crate) fn match_scene(
                 pool: &plane.pool,
                 ego: &plane.ego,
                 robot: &plane.robot,
+                widths: Some((&plane.ego_radius, &plane.robot_radius)),
                 ..transfer
             };
             Some(fit_each(&|t| match plane.robot_standing[t] {

@@ -33,6 +33,10 @@ pub(crate) trait PlaneMap: Sized {
     fn plausible(&self, limits: &MapLimits, at: &[PixelPoint]) -> bool {
         limits.admits(self, at)
     }
+    /// Lengths on the plane, robot per ego, where the map knows the plane (`None`: pixels).
+    fn plane_scale(&self) -> Option<f32> {
+        None
+    }
 }
 
 /// A least-squares affine map between two views' points.
@@ -251,6 +255,11 @@ pub(crate) struct Transfer<'a> {
     /// A pair fits a map only if the robot object's area is within this factor of the ego
     /// object's area times the map's area scale there; 0 turns the check off.
     pub max_area_ratio: f32,
+    /// Footprint radii on the plane, ego and robot (indexed like `ego` and `robot`), where the
+    /// objects were placed on it: a pair fits a plane map only if the robot object's radius is
+    /// within `max_width_ratio` of the ego object's times the map's scale.
+    pub widths: Option<(&'a [f32], &'a [f32])>,
+    pub max_width_ratio: f32,
 }
 
 /// The best map found for a hypothesis.
@@ -364,10 +373,20 @@ impl Transfer<'_> {
         d2 < self.tol_px * self.tol_px && map.plausible(&self.limits, at)
     }
 
-    /// Whether robot object `j` has about the area the map gives ego object `i`: a map that
+    /// Whether robot object `j` has about the size the map gives ego object `i`: a map that
     /// sends a small fruit onto a floor tile four times its mapped size does not explain it.
-    /// Objects stand above the table, so areas agree only within `max_area_ratio`.
+    /// Objects stand above the table, so areas agree only within `max_area_ratio`; on the
+    /// plane their widths agree closely (within `max_width_ratio`): a bottle's cap, which a
+    /// cup's rim seen from above resembles, is half the cup's width.
     fn sized_alike(&self, map: &impl PlaneMap, i: usize, j: usize) -> bool {
+        if let (Some((ego, robot)), Some(scale)) = (self.widths, map.plane_scale())
+            && self.max_width_ratio > 0.0
+        {
+            let ratio = robot[j] / (scale * ego[i]).max(f32::MIN_POSITIVE);
+            if !(1.0 / self.max_width_ratio..=self.max_width_ratio).contains(&ratio) {
+                return false;
+            }
+        }
         if self.max_area_ratio <= 0.0 {
             return true;
         }
@@ -453,6 +472,8 @@ mod tests {
             ego_area: &[100.0; 5],
             robot_area,
             max_area_ratio,
+            widths: None,
+            max_width_ratio: 0.0,
         }
     }
 
