@@ -179,6 +179,49 @@ fn object_level_slice_is_well_formed_and_scores() -> Result<()> {
         ])
         .output()?;
     assert!(!failed.status.success(), "a floor above 1 cannot be met");
+
+    // A click on the target's robot-view mask: `segment --point` draws the masks that answer
+    // it, each holding the click; a click off the image is refused by name.
+    let gt = grey(&dir.path().join(field(first, "gt_mask")));
+    let (x, y) = gt
+        .enumerate_pixels()
+        .find(|(_, _, p)| p.0[0] == 255)
+        .map(|(x, y, _)| (x, y))
+        .expect("a target pixel");
+    let robot = dir.path().join(field(first, "robot")).display().to_string();
+    let overlay = dir.path().join("click.png").display().to_string();
+    let rows = dir.path().join("click.json");
+    let point = format!("{x},{y}");
+    let masks_dir = dir.path().join("click-masks");
+    gaze2act(&[
+        "segment",
+        "--image",
+        &robot,
+        "--point",
+        &point,
+        "--out",
+        &overlay,
+        "--out-json",
+        &rows.display().to_string(),
+        "--out-masks",
+        &masks_dir.display().to_string(),
+    ])?;
+    let rows: Vec<Value> = serde_json::from_slice(&std::fs::read(&rows)?)?;
+    assert!(!rows.is_empty(), "a click inside an object answers a mask");
+    for row in &rows {
+        let mask = grey(&masks_dir.join(format!("mask-{}.png", row["index"])));
+        assert_eq!(mask.get_pixel(x, y).0[0], 255, "{row} holds the click");
+    }
+    let off = Command::new(binary("gaze2act")?)
+        .current_dir(repo_root())
+        .args(["segment", "--image", &robot, "--point", "5000,1"])
+        .args(["--out", &overlay])
+        .output()?;
+    let stderr = String::from_utf8_lossy(&off.stderr);
+    assert!(
+        !off.status.success() && stderr.contains("5000"),
+        "a click off the image: {stderr}"
+    );
     Ok(())
 }
 
