@@ -273,6 +273,7 @@ impl PlaneMap for GroundSimilarity {
 mod tests {
     use super::*;
     use crate::grounding::transfer::Transfer;
+    use crate::grounding::transfer::tests::context;
 
     /// A camera `height` m above the table at plane position `at`, turned `yaw` about the
     /// vertical and pitched `pitch` down from the horizon; 640×480 with a 500 px focal length.
@@ -415,26 +416,11 @@ mod tests {
             .map(|e| (0..5).map(|r| if e == r { 0.9 } else { 0.0 }).collect())
             .collect();
         let pool: Vec<(usize, Vec<usize>)> = (1..5).map(|i| (i, vec![i])).collect();
-        let different = |a: usize, b: usize| a != b;
         let transfer = |max_width_ratio: f32| {
             let fit = Transfer {
-                sims: &sims,
-                pool: &pool,
-                ego: &ego,
-                robot: &robot,
-                distinct: &different,
-                min_sim: 0.6,
-                inlier_gain: 0.1,
-                tol_px: 20.0,
-                limits: MapLimits {
-                    scale: (0.1, 10.0),
-                    max_anisotropy: 10.0,
-                },
-                ego_area: &[100.0; 5],
-                robot_area: &[100.0; 5],
-                max_area_ratio: 0.0,
                 widths: Some((&ego_radius, &robot_radius)),
                 max_width_ratio,
+                ..context(&sims, &pool, &ego, &robot, &[100.0; 5], 0.0)
             }
             .fit::<GroundSimilarity>(0, 0, &frames());
             let mut explained: Vec<usize> = fit.pairs.iter().map(|&(i, _)| i).collect();

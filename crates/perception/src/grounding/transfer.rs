@@ -262,6 +262,11 @@ pub(crate) struct Transfer<'a> {
     pub max_width_ratio: f32,
 }
 
+/// Whether `ratio` lies within `factor` of 1, either way.
+fn within_factor(ratio: f32, factor: f32) -> bool {
+    (1.0 / factor..=factor).contains(&ratio)
+}
+
 /// The best map found for a hypothesis.
 #[derive(Debug, Clone, Default)]
 pub(crate) struct ContextFit {
@@ -383,7 +388,7 @@ impl Transfer<'_> {
             && self.max_width_ratio > 0.0
         {
             let ratio = robot[j] / (scale * ego[i]).max(f32::MIN_POSITIVE);
-            if !(1.0 / self.max_width_ratio..=self.max_width_ratio).contains(&ratio) {
+            if !within_factor(ratio, self.max_width_ratio) {
                 return false;
             }
         }
@@ -395,7 +400,7 @@ impl Transfer<'_> {
         };
         let ratio =
             self.robot_area[j] / ((a * d - b * c) * self.ego_area[i]).max(f32::MIN_POSITIVE);
-        (1.0 / self.max_area_ratio..=self.max_area_ratio).contains(&ratio)
+        within_factor(ratio, self.max_area_ratio)
     }
 
     /// The context a map explains, one robot object per ego object and vice versa. A map that
@@ -435,7 +440,7 @@ impl Transfer<'_> {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
 
     fn p(u: f32, v: f32) -> PixelPoint {
@@ -448,7 +453,7 @@ mod tests {
 
     /// The context of five ego objects of 100 px each: objects are different objects when their
     /// indices differ, a match needs 0.6, lands within 20 px.
-    fn context<'a>(
+    pub(crate) fn context<'a>(
         sims: &'a [Vec<f32>],
         pool: &'a [(usize, Vec<usize>)],
         ego: &'a [PixelPoint],
