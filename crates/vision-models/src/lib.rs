@@ -15,7 +15,9 @@
 //!   with high-resolution features and the object score) and Sam2Processor's pre- and
 //!   postprocessing; the video memory path is not ported;
 //! - [`sim_sam`]: SimSam, gaze2act's own promptable segmenter (a small encoder with SAM's
-//!   prompt encoder and mask decoder), trained on the simulator by `gaze2act train segmenter`.
+//!   prompt encoder and mask decoder), trained on the simulator by `gaze2act train segmenter`;
+//!   the same model with [`tiny_vit`]'s encoder runs MobileSAM's released weights;
+//! - [`tiny_vit`]: TinyViT, MobileSAM's image encoder.
 //!
 //! Both keypoint detectors return [`keypoints::Features`].
 //!
@@ -31,6 +33,7 @@ pub mod lightglue;
 pub mod sam;
 pub mod sam2;
 pub mod sim_sam;
+pub mod tiny_vit;
 pub mod weights;
 pub mod xfeat;
 

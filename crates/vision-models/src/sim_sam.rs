@@ -28,6 +28,7 @@ use crate::sam::{
     self, Activation, MaskDecoder, MaskDecoderConfig, MaskPrediction, PositionalEmbedding,
     Preprocessed, PromptEncoder, PromptEncoderConfig, PromptTensors,
 };
+use crate::tiny_vit::{TinyVit, TinyVitConfig};
 use crate::weights::{Checkpoint, WarmStart};
 
 const MODEL: &str = "SimSam";
@@ -74,7 +75,16 @@ impl Default for EncoderConfig {
 pub struct Config {
     /// Side of the square input, pixels (a multiple of 16).
     pub image_size: usize,
+    /// SimSam's own convolutional encoder (stride 8); unused where `tiny_vit` is set.
     pub encoder: EncoderConfig,
+    /// MobileSAM's TinyViT encoder (stride 16) instead: the same folder layout then holds
+    /// MobileSAM's released weights, which scripts/convert_weights.py writes.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub tiny_vit: Option<TinyVitConfig>,
+    /// Whether the model was trained with its clicks and box drawn into the mask prompt
+    /// ([`click_maps`], SimSam's training). SAM's models take clicks as sparse points only,
+    /// and a mask prompt only as a previous answer's logits. Default true.
+    pub click_maps: bool,
     /// Width of the image embedding, the prompt embeddings and the decoder.
     pub hidden_size: usize,
     /// Channels of the mask-prompt downscaling.
@@ -84,6 +94,9 @@ pub struct Config {
     pub decoder_mlp_dim: usize,
     pub num_multimask_outputs: usize,
     pub iou_head_hidden_dim: usize,
+    /// The two-way transformer's layer norms: transformers' SAM default 1e-6, which SimSam is
+    /// trained with; SAM's own code (and so MobileSAM) uses PyTorch's 1e-5.
+    pub decoder_layer_norm_eps: f64,
 }
 
 impl Default for Config {
@@ -91,6 +104,8 @@ impl Default for Config {
         Config {
             image_size: 384,
             encoder: EncoderConfig::default(),
+            tiny_vit: None,
+            click_maps: true,
             hidden_size: 128,
             mask_input_channels: 16,
             decoder_layers: 2,
@@ -98,17 +113,39 @@ impl Default for Config {
             decoder_mlp_dim: 512,
             num_multimask_outputs: 3,
             iou_head_hidden_dim: 128,
+            decoder_layer_norm_eps: 1e-6,
         }
     }
 }
 
 impl Config {
-    /// The stride of the image embedding.
-    pub const EMBEDDING_STRIDE: usize = 8;
+    /// Input pixels per image-embedding token: 8 for SimSam's encoder, TinyViT's stride (16)
+    /// for MobileSAM's.
+    pub fn embedding_stride(&self) -> usize {
+        self.tiny_vit.as_ref().map_or(8, TinyVitConfig::stride)
+    }
+
+    /// MobileSAM's layout (`build_sam_vit_t`), the config its converted weights come with.
+    pub fn mobile_sam() -> Self {
+        Config {
+            image_size: 1024,
+            tiny_vit: Some(TinyVitConfig::default()),
+            click_maps: false,
+            hidden_size: 256,
+            mask_input_channels: 16,
+            decoder_layers: 2,
+            decoder_heads: 8,
+            decoder_mlp_dim: 2048,
+            num_multimask_outputs: 3,
+            iou_head_hidden_dim: 256,
+            decoder_layer_norm_eps: 1e-5,
+            ..Config::default()
+        }
+    }
 
     /// Side of the image-embedding grid.
     pub fn grid(&self) -> usize {
-        self.image_size / Self::EMBEDDING_STRIDE
+        self.image_size / self.embedding_stride()
     }
 
     /// Side of the low-resolution masks (4× the grid: stride 2).
@@ -120,7 +157,7 @@ impl Config {
         PromptEncoderConfig {
             hidden_size: self.hidden_size,
             image_size: self.image_size,
-            patch_size: Self::EMBEDDING_STRIDE,
+            patch_size: self.embedding_stride(),
             mask_input_channels: self.mask_input_channels,
             num_point_embeddings: 4,
             hidden_act: Activation::Gelu,
@@ -139,7 +176,7 @@ impl Config {
             num_multimask_outputs: self.num_multimask_outputs,
             iou_head_depth: 3,
             iou_head_hidden_dim: self.iou_head_hidden_dim,
-            layer_norm_eps: 1e-6,
+            layer_norm_eps: self.decoder_layer_norm_eps,
         }
     }
 
@@ -184,6 +221,22 @@ impl Config {
                 "stage_channels[2] {context} must be a multiple of context_heads {}",
                 e.context_heads
             ));
+        }
+        if let Some(t) = &self.tiny_vit {
+            t.validate()?;
+            if t.out_channels != self.hidden_size {
+                return bad(format!(
+                    "tiny_vit.out_channels {} must equal hidden_size {}",
+                    t.out_channels, self.hidden_size
+                ));
+            }
+            if !self.image_size.is_multiple_of(t.stride()) {
+                return bad(format!(
+                    "image_size {} must be a multiple of TinyViT's stride {}",
+                    self.image_size,
+                    t.stride()
+                ));
+            }
         }
         self.prompt_encoder_config().validate()?;
         self.mask_decoder_config().validate()
@@ -445,10 +498,25 @@ impl ImageEncoder {
     }
 }
 
+/// `image_encoder`: SimSam's own, or MobileSAM's TinyViT ([`Config::tiny_vit`]).
+enum Encoder {
+    SimSam(ImageEncoder),
+    TinyVit(TinyVit),
+}
+
+impl Encoder {
+    fn forward(&self, pixels: &Tensor) -> Result<Tensor> {
+        match self {
+            Encoder::SimSam(e) => e.forward(pixels),
+            Encoder::TinyVit(e) => e.forward(pixels),
+        }
+    }
+}
+
 /// The model. Build with [`SimSam::new`] for training, or [`SimSam::load`] to use.
 pub struct SimSam {
     shared_image_embedding: PositionalEmbedding,
-    image_encoder: ImageEncoder,
+    image_encoder: Encoder,
     prompt_encoder: PromptEncoder,
     mask_decoder: MaskDecoder,
     config: Config,
@@ -471,7 +539,10 @@ impl SimSam {
                 config.hidden_size / 2,
                 1.0,
             ),
-            image_encoder: ImageEncoder::new(&vs / "image_encoder", config),
+            image_encoder: match &config.tiny_vit {
+                None => Encoder::SimSam(ImageEncoder::new(&vs / "image_encoder", config)),
+                Some(t) => Encoder::TinyVit(TinyVit::new(&vs / "image_encoder", t)?),
+            },
             prompt_encoder: PromptEncoder::new(
                 &vs / "prompt_encoder",
                 &config.prompt_encoder_config(),
@@ -588,7 +659,7 @@ impl SimSam {
             })
             .collect();
         // Prompt coordinates move with their window, input pixels.
-        let stride = Config::EMBEDDING_STRIDE as f32;
+        let stride = self.config.embedding_stride() as f32;
         let shifts: Vec<[f32; 2]> = windows
             .iter()
             .map(|t| [(t.x0 - vx0) as f32 * stride, (t.y0 - vy0) as f32 * stride])
@@ -643,9 +714,10 @@ pub struct TokenWindow {
 
 impl TokenWindow {
     /// The window of `side × side` tokens (at most the grid) centred on the input-frame point
-    /// `(x, y)`, moved inside the first `valid` `(rows, cols)` of the grid (the unpadded image).
-    pub fn around(x: f32, y: f32, side: i64, valid: (i64, i64)) -> Self {
-        let stride = Config::EMBEDDING_STRIDE as f32;
+    /// `(x, y)`, moved inside the first `valid` `(rows, cols)` of the grid (the unpadded image);
+    /// `stride` input pixels per token ([`Config::embedding_stride`]).
+    pub fn around(x: f32, y: f32, side: i64, valid: (i64, i64), stride: usize) -> Self {
+        let stride = stride as f32;
         let place = |c: f32, len: i64| {
             let side = side.min(len).max(1);
             let start = (c / stride - side as f32 / 2.0).round() as i64;
@@ -896,7 +968,7 @@ mod tests {
             points: &[(21.0, 37.0, 1)],
             bbox: Some([10.0, 20.0, 40.0, 50.0]),
         }];
-        let whole = TokenWindow::around(32.0, 32.0, 8, (8, 8));
+        let whole = TokenWindow::around(32.0, 32.0, 8, (8, 8), 8);
         assert_eq!(
             whole,
             TokenWindow {
@@ -1161,7 +1233,7 @@ pub fn click_maps(
 
 /// [`click_maps`] covering `window` of the embedding grid (`[N, 1, 4h, 4w]`, for
 /// [`SimSam::decode_windows`]); the prompts stay in the whole input frame, `prior` covers the
-/// window.
+/// window. For a model without [`Config::click_maps`] the map is `prior` alone (0 without).
 pub fn click_maps_in(
     prompts: &[ClickPrompt],
     config: &Config,
@@ -1191,6 +1263,10 @@ pub fn click_maps_in(
             && values.len() == n * area
         {
             map.copy_from_slice(&values[r * area..(r + 1) * area]);
+        }
+        if !config.click_maps {
+            // SAM's mask prompt is the previous answer alone.
+            continue;
         }
         // Prompt coordinates → this map's pixels.
         let to_map = |x: f32, y: f32| (f64::from(x) / scale - ox, f64::from(y) / scale - oy);

@@ -158,7 +158,9 @@ impl Default for SimSamSegmenterConfig {
 }
 
 /// The model folder `path` names: absolute as is, relative against `GAZE2ACT_ROOT`, the working
-/// directory and its ancestors, and this checkout; `Err` lists where it looked.
+/// directory and its ancestors, this checkout, and the pretrained-weights folder
+/// (`$GAZE2ACT_DEPS/weights`, where scripts/setup.sh writes `mobile-sam`); `Err` lists where it
+/// looked.
 pub fn resolve_model_dir(path: &Path) -> Result<PathBuf, Vec<PathBuf>> {
     if path.is_absolute() {
         return if path.is_dir() {
@@ -175,6 +177,7 @@ pub fn resolve_model_dir(path: &Path) -> Result<PathBuf, Vec<PathBuf>> {
         bases.extend(cwd.ancestors().map(Path::to_owned));
     }
     bases.push(Path::new(env!("CARGO_MANIFEST_DIR")).join("../.."));
+    bases.push(gaze2act_vision_models::weights::weights_dir());
     let tried: Vec<PathBuf> = bases.iter().map(|b| b.join(path)).collect();
     tried
         .iter()
@@ -207,14 +210,20 @@ struct Patch {
     cols: (usize, usize),
 }
 
+/// Input pixels per low-resolution mask pixel: masks come at 4 pixels per embedding token
+/// (2 for SimSam's stride 8, 4 for MobileSAM's 16).
+fn mask_px(config: &sim_sam::Config) -> f32 {
+    config.embedding_stride() as f32 / 4.0
+}
+
 impl Patch {
-    /// The mask's box in input pixels (2 per mask pixel).
-    fn input_box(&self) -> [f32; 4] {
+    /// The mask's box in input pixels (`mask_px` per mask pixel).
+    fn input_box(&self, mask_px: f32) -> [f32; 4] {
         [
-            2.0 * self.cols.0 as f32,
-            2.0 * self.rows.0 as f32,
-            2.0 * self.cols.1 as f32,
-            2.0 * self.rows.1 as f32,
+            mask_px * self.cols.0 as f32,
+            mask_px * self.rows.0 as f32,
+            mask_px * self.cols.1 as f32,
+            mask_px * self.rows.1 as f32,
         ]
     }
 
@@ -281,20 +290,22 @@ fn window_rect(window: &TokenWindow) -> (usize, usize, usize, usize) {
     )
 }
 
-/// Where the automatic mode's answers lie in the frame's low-resolution map (2 input pixels
-/// per mask pixel), as votes: a click at 2 or more needs no decoding
+/// Where the automatic mode's answers lie in the frame's low-resolution map (`mask_px` input
+/// pixels per mask pixel), as votes: a click at 2 or more needs no decoding
 /// ([`SimSamSegmenterConfig::skip_covered_clicks`]).
 struct Coverage {
     side: usize,
     votes: Vec<u8>,
+    mask_px: f32,
 }
 
 impl Coverage {
     /// An empty map of `side × side` mask pixels (4 per embedding token).
-    fn new(side: usize) -> Self {
+    fn new(side: usize, mask_px: f32) -> Self {
         Self {
             side,
             votes: vec![0; side * side],
+            mask_px,
         }
     }
 
@@ -312,13 +323,17 @@ impl Coverage {
 
     /// Whether the input-frame point is covered (2 votes).
     fn at_input(&self, point: [f32; 2]) -> bool {
-        let (x, y) = ((point[0] / 2.0) as usize, (point[1] / 2.0) as usize);
+        let (x, y) = (
+            (point[0] / self.mask_px) as usize,
+            (point[1] / self.mask_px) as usize,
+        );
         x < self.side && y < self.side && self.votes[y * self.side + x] >= 2
     }
 }
 
-/// One positive click per prompt row (input pixels), with the rows' mask prompts `[N, 1, ·, ·]`.
-fn positive_clicks(clicks: &[[f32; 2]], masks: Tensor, device: Device) -> PromptTensors {
+/// One positive click per prompt row (input pixels), with the rows' mask prompts `[N, 1, ·, ·]`
+/// (none for a model without click maps and no previous answer: SAM's `no_mask_embed`).
+fn positive_clicks(clicks: &[[f32; 2]], masks: Option<Tensor>, device: Device) -> PromptTensors {
     let n = clicks.len() as i64;
     PromptTensors {
         points: Some(
@@ -328,7 +343,7 @@ fn positive_clicks(clicks: &[[f32; 2]], masks: Tensor, device: Device) -> Prompt
         ),
         labels: Some(Tensor::ones([n, 1, 1], (Kind::Int64, device))),
         boxes: None,
-        masks: Some(masks),
+        masks,
     }
 }
 
@@ -342,8 +357,8 @@ fn whole(embedding: &Tensor) -> Result<TokenWindow, PerceptionError> {
 }
 
 /// The embedding rows and columns that see the image rather than its padding.
-fn valid_grid(pre: &sam::Preprocessed) -> (i64, i64) {
-    let stride = sim_sam::Config::EMBEDDING_STRIDE;
+fn valid_grid(pre: &sam::Preprocessed, config: &sim_sam::Config) -> (i64, i64) {
+    let stride = config.embedding_stride();
     let (rh, rw) = pre.resized_size;
     (rh.div_ceil(stride) as i64, rw.div_ceil(stride) as i64)
 }
@@ -377,9 +392,10 @@ impl SimSamSegmenter {
             .map_err(|e| PerceptionError::backend(NAME, e))?;
         let dir = resolve_model_dir(&config.model).map_err(|tried| {
             bad(format!(
-                "no trained model at {} (looked in {}); the checkout ships models/sim-sam, or \
-                 train one with `gaze2act train segmenter --config configs/train-segmenter.yml \
-                 --out DIR` and set `model: DIR/model`",
+                "no trained model at {} (looked in {}); the checkout ships models/sim-sam, \
+                 scripts/setup.sh converts MobileSAM's weights to `mobile-sam`, or train one \
+                 with `gaze2act train segmenter --config configs/train-segmenter.yml --out DIR` \
+                 and set `model: DIR/model`",
                 config.model.display(),
                 tried
                     .iter()
@@ -435,7 +451,8 @@ impl SimSamSegmenter {
         let out = tch::no_grad(|| -> Result<_, PerceptionError> {
             let embedding = model.embed(&pre.pixels).map_err(err)?;
             let window = whole(&embedding)?;
-            let maps = click_maps_in(&map, model.config(), None, &window, self.device);
+            let maps = (model.config().click_maps)
+                .then(|| click_maps_in(&map, model.config(), None, &window, self.device));
             let prompts = positive_clicks(&[click], maps, self.device);
             model
                 .decode_windows(&embedding, &[window], &prompts, true)
@@ -453,10 +470,10 @@ impl SimSamSegmenter {
         pre: &sam::Preprocessed,
         embedding: &Tensor,
     ) -> Result<Vec<Patch>, PerceptionError> {
-        let stride = sim_sam::Config::EMBEDDING_STRIDE;
+        let stride = model.config().embedding_stride();
         let (rh, rw) = pre.resized_size;
         let grid = (pre.input_size / stride) as i64;
-        let valid = valid_grid(pre);
+        let valid = valid_grid(pre, model.config());
         let side = match self.config.decoder_window {
             0 => grid,
             s => s as i64,
@@ -484,7 +501,7 @@ impl SimSamSegmenter {
         let mut covered = self
             .config
             .skip_covered_clicks
-            .then(|| Coverage::new(4 * grid as usize));
+            .then(|| Coverage::new(4 * grid as usize, mask_px(model.config())));
         let mut patches = Vec::new();
         let mut decoded = 0;
         let mut moved = self.config.recentre_cut_answers.then(Vec::new);
@@ -503,7 +520,7 @@ impl SimSamSegmenter {
                 .iter()
                 .map(|&click| WindowPrompt {
                     click,
-                    window: TokenWindow::around(click[0], click[1], side, valid),
+                    window: TokenWindow::around(click[0], click[1], side, valid, stride),
                     prior: None,
                 })
                 .collect();
@@ -541,7 +558,8 @@ impl SimSamSegmenter {
         embedding: &Tensor,
         patches: Vec<Patch>,
     ) -> Result<Vec<Patch>, PerceptionError> {
-        let valid = valid_grid(pre);
+        let valid = valid_grid(pre, model.config());
+        let px = mask_px(model.config());
         let mut refined = Vec::with_capacity(patches.len());
         let mut rest = patches.into_iter();
         loop {
@@ -554,7 +572,7 @@ impl SimSamSegmenter {
                 .map(|p| WindowPrompt {
                     click: p.click,
                     window: p.window,
-                    prior: Some((&p.logits, p.input_box())),
+                    prior: Some((&p.logits, p.input_box(px))),
                 })
                 .collect();
             let answers =
@@ -609,7 +627,12 @@ impl SimSamSegmenter {
             })
             .collect();
         let clicks: Vec<[f32; 2]> = prompts.iter().map(|p| p.click).collect();
-        let tensors = positive_clicks(&clicks, Tensor::cat(&maps, 0), self.device);
+        let prompted = config.click_maps || prompts.iter().any(|p| p.prior.is_some());
+        let tensors = positive_clicks(
+            &clicks,
+            prompted.then(|| Tensor::cat(&maps, 0)),
+            self.device,
+        );
         let out = tch::no_grad(|| model.decode_windows(embedding, &windows, &tensors, multimask))
             .map_err(err)?;
         let (h, w) = (4 * windows[0].h, 4 * windows[0].w);
@@ -678,14 +701,16 @@ impl SimSamSegmenter {
         &self,
         pre: &sam::Preprocessed,
         patches: &[Patch],
+        mask_px: f32,
     ) -> Result<Vec<Mask>, PerceptionError> {
         if patches.is_empty() {
             return Ok(Vec::new());
         }
         let (oh, ow) = pre.original_size;
         let (rh, rw) = pre.resized_size;
-        // Original pixels per low-resolution mask pixel (stride 2 at the input).
-        let (sy, sx) = (2.0 * oh as f64 / rh as f64, 2.0 * ow as f64 / rw as f64);
+        // Original pixels per low-resolution mask pixel.
+        let px = f64::from(mask_px);
+        let (sy, sx) = (px * oh as f64 / rh as f64, px * ow as f64 / rw as f64);
         let (_, _, h, w) = patches[0].rect();
         let (out_h, out_w) = (
             ((h as f64 * sy).round() as i64).max(1),
@@ -916,7 +941,7 @@ impl Segmenter for SimSamSegmenter {
             patches = non_maximum_suppression(patches, self.config.nms_iou);
         }
         let t_nms = started.elapsed();
-        let masks = self.full_size(&pre, &patches)?;
+        let masks = self.full_size(&pre, &patches, mask_px(model.config()))?;
         tracing::debug!(
             "sim_sam automatic: embedding {t_embed:.1?}, grid {:.1?} ({answers} answers), \
              nms/refine {:.1?} ({} kept), full size {:.1?}",

@@ -479,14 +479,14 @@ struct MaskFrame {
 }
 
 /// The square token window a prompt is decoded in: around its first point, else its box's
-/// centre (input pixels), inside the `grid`² embedding.
-fn prompt_window(p: &PromptSample, side: i64, grid: i64) -> TokenWindow {
+/// centre (input pixels), inside the `grid`² embedding of `stride` pixels per token.
+fn prompt_window(p: &PromptSample, side: i64, grid: i64, stride: usize) -> TokenWindow {
     let (x, y) = match (p.points.first(), p.bbox) {
         (Some(&(x, y, _)), _) => (x, y),
         (None, Some([x0, y0, x1, y1])) => ((x0 + x1) / 2.0, (y0 + y1) / 2.0),
         (None, None) => (0.0, 0.0),
     };
-    TokenWindow::around(x, y, side, (grid, grid))
+    TokenWindow::around(x, y, side, (grid, grid), stride)
 }
 
 /// `full` `[N, 1, m, m]` cut to each row's window (`[N, 1, 4s, 4s]`, stride 2 of the input).
@@ -517,6 +517,11 @@ pub struct Fitter {
 
 impl Fitter {
     pub fn new(model_config: &ModelConfig, config: &FitConfig, device: Device) -> Result<Self> {
+        anyhow::ensure!(
+            model_config.tiny_vit.is_none(),
+            "model.tiny_vit: training MobileSAM's encoder is not supported; train SimSam's own \
+             (leave tiny_vit out)"
+        );
         tch::manual_seed(config.seed as i64);
         let mut vs = nn::VarStore::new(device);
         let model = SimSam::new(vs.root(), model_config).context("building SimSam")?;
@@ -596,7 +601,10 @@ impl Fitter {
                 let [lo, hi] = self.config.window_tokens;
                 let hi = hi.clamp(1, grid as usize);
                 let side = rng.random_range(lo.clamp(1, hi)..=hi) as i64;
-                rows.iter().map(|p| prompt_window(p, side, grid)).collect()
+                let stride = self.model_config.embedding_stride();
+                rows.iter()
+                    .map(|p| prompt_window(p, side, grid, stride))
+                    .collect()
             });
         let frame = MaskFrame {
             scale: side as f32 / mask_side as f32,
@@ -605,7 +613,7 @@ impl Fitter {
                 Some(ws) => ws
                     .iter()
                     .map(|w| {
-                        let stride = ModelConfig::EMBEDDING_STRIDE as f32;
+                        let stride = self.model_config.embedding_stride() as f32;
                         (w.x0 as f32 * stride, w.y0 as f32 * stride)
                     })
                     .collect(),
@@ -769,11 +777,11 @@ mod tests {
     #[test]
     fn a_prompt_s_window_is_around_its_click_or_box_and_inside_the_grid() {
         // 8 input px per token: a click at (100, 60) is token (12.5, 7.5).
-        let w = prompt_window(&sample(vec![(100.0, 60.0, 1)], None), 4, 48);
+        let w = prompt_window(&sample(vec![(100.0, 60.0, 1)], None), 4, 48, 8);
         assert_eq!((w.x0, w.y0, w.w, w.h), (11, 6, 4, 4));
-        let w = prompt_window(&sample(vec![], Some([0.0, 0.0, 40.0, 40.0])), 16, 48);
+        let w = prompt_window(&sample(vec![], Some([0.0, 0.0, 40.0, 40.0])), 16, 48, 8);
         assert_eq!((w.x0, w.y0), (0, 0), "clamped inside the grid");
-        let w = prompt_window(&sample(vec![(383.0, 383.0, 1)], None), 16, 48);
+        let w = prompt_window(&sample(vec![(383.0, 383.0, 1)], None), 16, 48, 8);
         assert_eq!((w.x0 + w.w, w.y0 + w.h), (48, 48));
     }
 
