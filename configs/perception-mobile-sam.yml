@@ -6,7 +6,7 @@
 # Every key: crates/perception/src/grounding/config.rs and crates/perception/src/segment/sim_sam.rs.
 grounding:
   features: { backend: handcrafted }
-  segmenter: &segmenter
+  segmenter:
     backend: sim_sam
     model: mobile-sam            # $GAZE2ACT_DEPS/weights/mobile-sam, written by scripts/setup.sh
     automatic_input_size: 1024   # MobileSAM's trained size (64 × 48 tokens for 640×480)
@@ -40,7 +40,9 @@ fixation:
 tracker:
   search_radius_px: 24     # motion per frame beyond the constant-velocity prediction
   hold_s: 1.0              # an occluded target is `held` this long, then `lost`
-  segmenter: *segmenter    # reshape the carried mask each frame
+  # Reshape the carried mask each frame with SimSam: 27 ms a frame where MobileSAM's encoder
+  # alone takes ~0.3 s on 2 CPU threads (README, "Learned segmentation").
+  segmenter: { backend: sim_sam, model: models/sim-sam }
 
 prompt:
   # contour          = object-level tasks (pick, handover): the paper's default.
