@@ -500,8 +500,8 @@ impl ImageEncoder {
 
 /// `image_encoder`: SimSam's own, or MobileSAM's TinyViT ([`Config::tiny_vit`]).
 enum Encoder {
-    SimSam(ImageEncoder),
-    TinyVit(TinyVit),
+    SimSam(Box<ImageEncoder>),
+    TinyVit(Box<TinyVit>),
 }
 
 impl Encoder {
@@ -540,8 +540,8 @@ impl SimSam {
                 1.0,
             ),
             image_encoder: match &config.tiny_vit {
-                None => Encoder::SimSam(ImageEncoder::new(&vs / "image_encoder", config)),
-                Some(t) => Encoder::TinyVit(TinyVit::new(&vs / "image_encoder", t)?),
+                None => Encoder::SimSam(Box::new(ImageEncoder::new(&vs / "image_encoder", config))),
+                Some(t) => Encoder::TinyVit(Box::new(TinyVit::new(&vs / "image_encoder", t)?)),
             },
             prompt_encoder: PromptEncoder::new(
                 &vs / "prompt_encoder",
@@ -833,6 +833,7 @@ mod tests {
             decoder_mlp_dim: 32,
             num_multimask_outputs: 3,
             iou_head_hidden_dim: 16,
+            ..Config::default()
         }
     }
 
@@ -1125,6 +1126,7 @@ mod learning {
             decoder_mlp_dim: 64,
             num_multimask_outputs: 3,
             iou_head_hidden_dim: 32,
+            ..Config::default()
         };
         let vs = nn::VarStore::new(Device::Cpu);
         let model = SimSam::new(vs.root(), &config).expect("builds");
