@@ -10,6 +10,10 @@
 //! - `shared_image_embedding`, `prompt_encoder`, `mask_decoder`: SAM's modules and key names;
 //!   the masks come out at stride 2.
 //!
+//! With `tiny_vit` in the config the image encoder is MobileSAM's instead ([`crate::tiny_vit`],
+//! stride 16), and the folder holds MobileSAM's released weights ([`Config::mobile_sam`],
+//! converted by scripts/convert_weights.py): the same model otherwise, masks at stride 4.
+//!
 //! The input is `image_size`² (the image resized so its longer side fits, padded bottom-right,
 //! as SAM does), so the positional embedding's grid never changes between training and use.
 //! The one exception is [`SimSam::decode_windows`]: an input of another size, each prompt

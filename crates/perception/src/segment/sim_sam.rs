@@ -1,5 +1,7 @@
 //! The learned segmenter: SimSam (crates/vision-models), gaze2act's promptable segmenter
-//! trained on its simulator, used the way SAM is.
+//! trained on its simulator, used the way SAM is. The same code runs MobileSAM's released
+//! weights (`model: mobile-sam`, a model folder with the TinyViT encoder): its clicks go in as
+//! SAM's sparse points only, and its masks come at 4 input pixels per mask pixel instead of 2.
 //!
 //! - Point prompt ([`Segmenter::at_point`]): a square window around the point (the ego view's
 //!   objects are small) goes through the model with one click and multi-mask output; the masks
