@@ -152,9 +152,15 @@ impl Config {
         self.image_size / self.embedding_stride()
     }
 
-    /// Side of the low-resolution masks (4× the grid: stride 2).
+    /// Side of the low-resolution masks (4× the grid).
     pub fn mask_side(&self) -> usize {
         4 * self.grid()
+    }
+
+    /// Input pixels per low-resolution mask pixel: 4 mask pixels per token, so 2 for SimSam's
+    /// encoder and 4 for MobileSAM's.
+    pub fn mask_stride(&self) -> f32 {
+        self.embedding_stride() as f32 / 4.0
     }
 
     pub fn prompt_encoder_config(&self) -> PromptEncoderConfig {
@@ -1248,7 +1254,7 @@ pub fn click_maps_in(
     device: Device,
 ) -> Tensor {
     let (mh, mw) = (4 * window.h as usize, 4 * window.w as usize);
-    let scale = config.image_size as f64 / config.mask_side() as f64;
+    let scale = f64::from(config.mask_stride());
     // The window's top-left corner, mask-map pixels of the whole frame.
     let (oy, ox) = (4.0 * window.y0 as f64, 4.0 * window.x0 as f64);
     let n = prompts.len();

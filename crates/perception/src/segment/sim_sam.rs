@@ -212,14 +212,8 @@ struct Patch {
     cols: (usize, usize),
 }
 
-/// Input pixels per low-resolution mask pixel: masks come at 4 pixels per embedding token
-/// (2 for SimSam's stride 8, 4 for MobileSAM's 16).
-fn mask_px(config: &sim_sam::Config) -> f32 {
-    config.embedding_stride() as f32 / 4.0
-}
-
 impl Patch {
-    /// The mask's box in input pixels (`mask_px` per mask pixel).
+    /// The mask's box in input pixels (`mask_px` per mask pixel, [`sim_sam::Config::mask_stride`]).
     fn input_box(&self, mask_px: f32) -> [f32; 4] {
         [
             mask_px * self.cols.0 as f32,
@@ -503,7 +497,7 @@ impl SimSamSegmenter {
         let mut covered = self
             .config
             .skip_covered_clicks
-            .then(|| Coverage::new(4 * grid as usize, mask_px(model.config())));
+            .then(|| Coverage::new(4 * grid as usize, model.config().mask_stride()));
         let mut patches = Vec::new();
         let mut decoded = 0;
         let mut moved = self.config.recentre_cut_answers.then(Vec::new);
@@ -561,7 +555,7 @@ impl SimSamSegmenter {
         patches: Vec<Patch>,
     ) -> Result<Vec<Patch>, PerceptionError> {
         let valid = valid_grid(pre, model.config());
-        let px = mask_px(model.config());
+        let px = model.config().mask_stride();
         let mut refined = Vec::with_capacity(patches.len());
         let mut rest = patches.into_iter();
         loop {
@@ -616,25 +610,25 @@ impl SimSamSegmenter {
         let config = model.config();
         let rows = prompts.len() as i64;
         let windows: Vec<TokenWindow> = prompts.iter().map(|p| p.window).collect();
-        let maps: Vec<Tensor> = prompts
-            .iter()
-            .map(|p| {
-                let points = [(p.click[0], p.click[1], 1)];
-                let prompt = [ClickPrompt {
-                    points: &points,
-                    bbox: p.prior.map(|(_, b)| b),
-                }];
-                let prior = p.prior.map(|(logits, _)| logits.unsqueeze(0).unsqueeze(0));
-                click_maps_in(&prompt, config, prior.as_ref(), &p.window, self.device)
-            })
-            .collect();
-        let clicks: Vec<[f32; 2]> = prompts.iter().map(|p| p.click).collect();
+        // A model without click maps gets a mask prompt only as a previous answer (refinement).
         let prompted = config.click_maps || prompts.iter().any(|p| p.prior.is_some());
-        let tensors = positive_clicks(
-            &clicks,
-            prompted.then(|| Tensor::cat(&maps, 0)),
-            self.device,
-        );
+        let maps = prompted.then(|| {
+            let maps: Vec<Tensor> = prompts
+                .iter()
+                .map(|p| {
+                    let points = [(p.click[0], p.click[1], 1)];
+                    let prompt = [ClickPrompt {
+                        points: &points,
+                        bbox: p.prior.map(|(_, b)| b),
+                    }];
+                    let prior = p.prior.map(|(logits, _)| logits.unsqueeze(0).unsqueeze(0));
+                    click_maps_in(&prompt, config, prior.as_ref(), &p.window, self.device)
+                })
+                .collect();
+            Tensor::cat(&maps, 0)
+        });
+        let clicks: Vec<[f32; 2]> = prompts.iter().map(|p| p.click).collect();
+        let tensors = positive_clicks(&clicks, maps, self.device);
         let out = tch::no_grad(|| model.decode_windows(embedding, &windows, &tensors, multimask))
             .map_err(err)?;
         let (h, w) = (4 * windows[0].h, 4 * windows[0].w);
@@ -943,7 +937,7 @@ impl Segmenter for SimSamSegmenter {
             patches = non_maximum_suppression(patches, self.config.nms_iou);
         }
         let t_nms = started.elapsed();
-        let masks = self.full_size(&pre, &patches, mask_px(model.config()))?;
+        let masks = self.full_size(&pre, &patches, model.config().mask_stride())?;
         tracing::debug!(
             "sim_sam automatic: embedding {t_embed:.1?}, grid {:.1?} ({answers} answers), \
              nms/refine {:.1?} ({} kept), full size {:.1?}",
