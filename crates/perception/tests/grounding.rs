@@ -180,3 +180,58 @@ fn unusable_camera_geometry_and_settings_are_named() {
     let err = Grounder::new(config).err().expect("refused").to_string();
     assert!(err.contains("ground_scale"), "{err}");
 }
+
+#[test]
+fn the_robot_image_can_have_its_own_segmenter() {
+    use gaze2act_perception::segment::{GraphSegmenterConfig, SegmenterConfig};
+    let (ego, _) = render(&SCENE, 320, 320, 220.0, false);
+    let (robot, masks) = render(&SCENE, 640, 480, 420.0, true);
+    // A segmenter that sees no object in the robot view (every candidate under its minimum
+    // area), and the default one.
+    let blind = SegmenterConfig::Graph(GraphSegmenterConfig {
+        min_area_frac: 0.8,
+        max_area_frac: 0.9,
+        ..GraphSegmenterConfig::default()
+    });
+    let areas = |config: GroundingConfig| -> Vec<usize> {
+        let grounder = Grounder::new(config).unwrap();
+        let view = grounder.prepare_robot(&robot).unwrap();
+        view.candidates.iter().map(|c| c.area).collect()
+    };
+    let default = areas(GroundingConfig::default());
+    assert!(!default.is_empty());
+    // The robot image's candidates are the robot segmenter's, whatever the ego one is…
+    let own = areas(GroundingConfig {
+        segmenter: blind.clone(),
+        robot_segmenter: Some(SegmenterConfig::default()),
+        ..GroundingConfig::default()
+    });
+    assert_eq!(own, default);
+    assert!(
+        areas(GroundingConfig {
+            robot_segmenter: Some(blind.clone()),
+            ..GroundingConfig::default()
+        })
+        .is_empty()
+    );
+    // … and grounding follows: the gazed object is found with the default segmenter on the
+    // robot side, and not with the blind one there.
+    let gaze = ego_gaze(&SCENE, 0, 320, 320, 220.0);
+    let ground = |robot_segmenter: SegmenterConfig| {
+        Grounder::new(GroundingConfig {
+            robot_segmenter: Some(robot_segmenter),
+            ..GroundingConfig::default()
+        })
+        .unwrap()
+        .ground(&ego, gaze, &robot)
+    };
+    let g = ground(SegmenterConfig::default()).unwrap();
+    assert!(g.mask.iou(&masks[0]) >= 0.5);
+    let outcome = ground(blind);
+    assert!(
+        outcome
+            .as_ref()
+            .map_or(true, |g| g.mask.iou(&masks[0]) < 0.5),
+        "a blind robot segmenter still found the gazed object"
+    );
+}

@@ -15,6 +15,11 @@ pub struct GroundingConfig {
     pub features: FeaturesConfig,
     /// Segmentation backend (point prompt on the ego image, automatic on the robot image).
     pub segmenter: SegmenterConfig,
+    /// Another backend for the robot image only (its candidates, the region at a transferred
+    /// point); `segmenter` then serves the ego image alone. Default none: one for both. A
+    /// model whose masks are better in the robot's close view need not be trusted with the
+    /// wearer's wide one (docs/ARCHITECTURE.md, Grounding).
+    pub robot_segmenter: Option<SegmenterConfig>,
     /// Sparse matcher between the views (`none`, `xfeat`, `lightglue-aliked`). Default none.
     pub matcher: MatcherConfig,
     /// How the sparse matches are used (only with a matcher).
@@ -68,6 +73,7 @@ impl Default for GroundingConfig {
         Self {
             features: FeaturesConfig::default(),
             segmenter: SegmenterConfig::default(),
+            robot_segmenter: None,
             matcher: MatcherConfig::default(),
             correspondence: CorrespondenceConfig::default(),
             ego_cells_across: 10.0,

@@ -32,7 +32,7 @@ use image::RgbImage;
 
 use crate::features::{FeatureExtractor, FeatureMap};
 use crate::matching::{Detail, Matcher, PreparedImage};
-use crate::segment::Segmenter;
+use crate::segment::{Segmenter, SegmenterConfig};
 use crate::{Mask, PerceptionError};
 
 /// The grounding stage: backends plus settings.
@@ -40,6 +40,8 @@ pub struct Grounder {
     config: GroundingConfig,
     features: Box<dyn FeatureExtractor>,
     segmenter: Box<dyn Segmenter>,
+    /// The robot image's own segmenter (`robot_segmenter:`), when configured.
+    robot_segmenter: Option<Box<dyn Segmenter>>,
     /// Sparse matches between the views (`matcher:`), when configured.
     matcher: Option<Box<dyn Matcher>>,
     /// The ego rotation of the last trusted view map (`u32::MAX`: none yet), tried first next
@@ -237,11 +239,17 @@ impl Grounder {
         config.correspondence.validate()?;
         let features = config.features.build()?;
         let segmenter = config.segmenter.build()?;
+        let robot_segmenter = config
+            .robot_segmenter
+            .as_ref()
+            .map(SegmenterConfig::build)
+            .transpose()?;
         let matcher = config.matcher.build()?;
         Ok(Self {
             config,
             features,
             segmenter,
+            robot_segmenter,
             matcher,
             last_rotation: std::sync::atomic::AtomicU32::new(u32::MAX),
         })
@@ -254,13 +262,20 @@ impl Grounder {
     /// This grounder with its segmenter's answers kept under `dir` and reused by later runs
     /// ([`crate::segment::CachedSegmenter`]): parameter sweeps over the same cases.
     pub fn with_segment_cache(self, dir: &std::path::Path) -> Result<Self, PerceptionError> {
-        let identity = self.config.segmenter.identity();
-        Ok(Self {
-            segmenter: Box::new(crate::segment::CachedSegmenter::new(
-                self.segmenter,
+        let cached = |segmenter, config: &SegmenterConfig| -> Result<Box<dyn Segmenter>, _> {
+            Ok(Box::new(crate::segment::CachedSegmenter::new(
+                segmenter,
                 dir,
-                identity,
-            )?),
+                config.identity(),
+            )?))
+        };
+        let robot_segmenter = match (self.robot_segmenter, &self.config.robot_segmenter) {
+            (Some(s), Some(config)) => Some(cached(s, config)?),
+            _ => None,
+        };
+        Ok(Self {
+            segmenter: cached(self.segmenter, &self.config.segmenter)?,
+            robot_segmenter,
             ..self
         })
     }
@@ -304,10 +319,10 @@ impl Grounder {
                 })?;
         let t_features = started.elapsed();
         let masks = match which {
-            Candidates::All => self.segmenter.automatic(robot)?,
+            Candidates::All => self.robot_segmenter().automatic(robot)?,
             Candidates::Objects => crate::segment::AutomaticMasks {
                 candidates: Vec::new(),
-                objects: self.segmenter.objects(robot)?,
+                objects: self.robot_segmenter().objects(robot)?,
             },
         };
         let t_segment = started.elapsed();
@@ -393,7 +408,7 @@ impl Grounder {
         };
         Ok(Some(PreparedMatches {
             image: matcher.prepare(robot, Detail::Full)?,
-            objects: self.segmenter.objects(robot)?,
+            objects: self.robot_segmenter().objects(robot)?,
         }))
     }
 
@@ -943,7 +958,7 @@ impl Grounder {
         let objects = match objects {
             Some(o) => o,
             None => {
-                owned = self.segmenter.objects(robot)?;
+                owned = self.robot_segmenter().objects(robot)?;
                 &owned
             }
         };
@@ -957,7 +972,7 @@ impl Grounder {
             return Ok((Some((i, m.clone())), n));
         }
         Ok((
-            self.segmenter
+            self.robot_segmenter()
                 .at_point(robot, point)?
                 .into_iter()
                 .next()
@@ -970,8 +985,16 @@ impl Grounder {
         self.features.as_ref()
     }
 
+    /// The ego image's segmenter (and the robot image's, unless it has its own).
     pub(crate) fn segmenter(&self) -> &dyn Segmenter {
         self.segmenter.as_ref()
+    }
+
+    /// The robot image's segmenter: `robot_segmenter` where configured, else `segmenter`.
+    pub(crate) fn robot_segmenter(&self) -> &dyn Segmenter {
+        self.robot_segmenter
+            .as_deref()
+            .unwrap_or(self.segmenter.as_ref())
     }
 }
 
