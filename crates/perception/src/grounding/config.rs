@@ -20,6 +20,16 @@ pub struct GroundingConfig {
     /// model whose masks are better in the robot's close view need not be trusted with the
     /// wearer's wide one (docs/ARCHITECTURE.md, Grounding).
     pub robot_segmenter: Option<SegmenterConfig>,
+    /// After scene matching, the chosen object's mask is asked again of this backend, clicked
+    /// at the grounded point; of its answers, the one that looks most like the gazed ego object
+    /// replaces the mask where it looks more alike than the chosen candidate did and holds at
+    /// least `refine_min_cover` of it. For candidates the automatic mode cut short (a bowl in
+    /// halves, a cup behind the fingers). Default none.
+    pub refine_segmenter: Option<SegmenterConfig>,
+    /// The share of the chosen mask a refined answer must hold. An answer inside the chosen
+    /// object (a cup's white rim alone) can look more like the gazed object than the whole
+    /// does, so refinement only completes a mask, never cuts it. Default 0.8.
+    pub refine_min_cover: f32,
     /// Sparse matcher between the views (`none`, `xfeat`, `lightglue-aliked`). Default none.
     pub matcher: MatcherConfig,
     /// How the sparse matches are used (only with a matcher).
@@ -74,6 +84,8 @@ impl Default for GroundingConfig {
             features: FeaturesConfig::default(),
             segmenter: SegmenterConfig::default(),
             robot_segmenter: None,
+            refine_segmenter: None,
+            refine_min_cover: 0.8,
             matcher: MatcherConfig::default(),
             correspondence: CorrespondenceConfig::default(),
             ego_cells_across: 10.0,

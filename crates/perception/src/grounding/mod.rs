@@ -42,6 +42,8 @@ pub struct Grounder {
     segmenter: Box<dyn Segmenter>,
     /// The robot image's own segmenter (`robot_segmenter:`), when configured.
     robot_segmenter: Option<Box<dyn Segmenter>>,
+    /// Re-segments the chosen object (`refine_segmenter:`), when configured.
+    refine_segmenter: Option<Box<dyn Segmenter>>,
     /// Sparse matches between the views (`matcher:`), when configured.
     matcher: Option<Box<dyn Matcher>>,
     /// The ego rotation of the last trusted view map (`u32::MAX`: none yet), tried first next
@@ -219,6 +221,10 @@ impl Grounder {
         )?;
         check(config.fine_radius <= 8, "fine_radius must be ≤ 8")?;
         check(
+            (0.0..=1.0).contains(&config.refine_min_cover),
+            "refine_min_cover must be in [0, 1]",
+        )?;
+        check(
             config.ambiguous_margin >= 0.0 && config.twin_margin >= config.ambiguous_margin,
             "need 0 ≤ ambiguous_margin ≤ twin_margin",
         )?;
@@ -244,12 +250,18 @@ impl Grounder {
             .as_ref()
             .map(SegmenterConfig::build)
             .transpose()?;
+        let refine_segmenter = config
+            .refine_segmenter
+            .as_ref()
+            .map(SegmenterConfig::build)
+            .transpose()?;
         let matcher = config.matcher.build()?;
         Ok(Self {
             config,
             features,
             segmenter,
             robot_segmenter,
+            refine_segmenter,
             matcher,
             last_rotation: std::sync::atomic::AtomicU32::new(u32::MAX),
         })
@@ -269,13 +281,17 @@ impl Grounder {
                 config.identity(),
             )?))
         };
-        let robot_segmenter = match (self.robot_segmenter, &self.config.robot_segmenter) {
-            (Some(s), Some(config)) => Some(cached(s, config)?),
-            _ => None,
-        };
+        let optional =
+            |segmenter: Option<Box<dyn Segmenter>>, config: &Option<SegmenterConfig>| match (
+                segmenter, config,
+            ) {
+                (Some(s), Some(config)) => cached(s, config).map(Some),
+                _ => Ok(None),
+            };
         Ok(Self {
             segmenter: cached(self.segmenter, &self.config.segmenter)?,
-            robot_segmenter,
+            robot_segmenter: optional(self.robot_segmenter, &self.config.robot_segmenter)?,
+            refine_segmenter: optional(self.refine_segmenter, &self.config.refine_segmenter)?,
             ..self
         })
     }
@@ -291,6 +307,24 @@ impl Grounder {
             segmenter,
             ..Self::new(config)?
         })
+    }
+
+    /// This grounder with `segmenter` as its `robot_segmenter` (tests script its answers).
+    #[cfg(test)]
+    pub(crate) fn with_robot_segmenter(self, segmenter: Box<dyn Segmenter>) -> Self {
+        Self {
+            robot_segmenter: Some(segmenter),
+            ..self
+        }
+    }
+
+    /// This grounder with `segmenter` as its `refine_segmenter` (tests script its answers).
+    #[cfg(test)]
+    pub(crate) fn with_refine_segmenter(self, segmenter: Box<dyn Segmenter>) -> Self {
+        Self {
+            refine_segmenter: Some(segmenter),
+            ..self
+        }
     }
 
     /// Features and candidates of a robot frame (reusable for several gaze points).
@@ -746,7 +780,8 @@ impl Grounder {
             Some(p) => p,
             None => fine::locate(self, ego, gaze, &m.reference, view, best)?,
         };
-        let bbox = best.mask.bbox().ok_or_else(|| PerceptionError::Invalid {
+        let mask = self.refined(robot, view, &m, &best.mask, point);
+        let bbox = mask.bbox().ok_or_else(|| PerceptionError::Invalid {
             what: "candidate",
             reason: "empty mask".into(),
         })?;
@@ -774,8 +809,8 @@ impl Grounder {
             TieBreak::NotNeeded
         };
         Ok(Grounding {
-            point_in_mask: best.mask.contains_point(point),
-            mask: best.mask.clone(),
+            point_in_mask: mask.contains_point(point),
+            mask,
             bbox,
             point,
             score: m.score,
@@ -787,6 +822,51 @@ impl Grounder {
             candidates: view.candidates.len(),
             correspondence: None,
         })
+    }
+
+    /// The chosen object's mask, or the `refine_segmenter`'s answer at `point` that holds
+    /// `refine_min_cover` of it and looks more like the gazed ego object than it (the choice
+    /// stays; only its outline changes). A failing refiner is logged and leaves the mask as
+    /// it was.
+    fn refined(
+        &self,
+        robot: &RgbImage,
+        view: &RobotView,
+        m: &scene::SceneMatch,
+        chosen: &Mask,
+        point: PixelPoint,
+    ) -> Mask {
+        let Some(refiner) = &self.refine_segmenter else {
+            return chosen.clone();
+        };
+        let answers = match refiner.at_point(robot, point) {
+            Ok(answers) => answers,
+            Err(e) => {
+                tracing::warn!("refine_segmenter at {point:?}: {e}; the chosen mask stays");
+                return chosen.clone();
+            }
+        };
+        let scene = &self.config.scene;
+        let best = answers
+            .into_iter()
+            .filter(|mask| chosen.fraction_inside(mask) >= self.config.refine_min_cover)
+            .filter_map(|mask| {
+                let feature = view
+                    .features
+                    .masked_mean(&mask, self.config.min_cell_coverage)?;
+                let colour = crate::features::colour_histogram(robot, &mask, scene.colour_side_px)?;
+                Some((m.likeness(scene.colour_weight, &feature, &colour), mask))
+            })
+            .max_by(|a, b| a.0.total_cmp(&b.0));
+        tracing::debug!(
+            "refine: chosen looks {:.3} alike, best answer {:?}",
+            m.score,
+            best.as_ref().map(|(s, mask)| (*s, mask.area()))
+        );
+        match best {
+            Some((likeness, mask)) if likeness > m.score => mask,
+            _ => chosen.clone(),
+        }
     }
 
     /// Look-alikes told apart by the image patch at the gaze: where it reappears clearly (ZNCC)

@@ -87,6 +87,17 @@ pub(crate) struct SceneMatch {
     pub look_alikes: bool,
     /// The gazed ego object, as the reference for fine matching.
     pub reference: Reference,
+    /// The gazed ego object's colour histogram ([`SceneMatch::likeness`]).
+    pub colour: Vec<f32>,
+}
+
+impl SceneMatch {
+    /// How much a robot mask with this feature and colour looks like the gazed ego object: the
+    /// similarity `score` is of the chosen object.
+    pub(crate) fn likeness(&self, colour_weight: f32, feature: &[f32], colour: &[f32]) -> f32 {
+        colour_weight * histogram_similarity(&self.colour, colour)
+            + (1.0 - colour_weight) * cosine(&self.reference.feature, feature)
+    }
 }
 
 /// Why scene matching could not be used (the grounder falls back to point-prompt matching).
@@ -503,6 +514,7 @@ pub(crate) fn match_scene(
             region,
             feature: e.feature.clone(),
         },
+        colour: e.colour.clone(),
     })
 }
 
@@ -846,5 +858,103 @@ mod tests {
         assert!((100..130).contains(&fruit), "the fruit alone: {fruit} px");
         let merged = gazed_area(0.0);
         assert!(merged > 1000, "off, the merged mask stands: {merged} px");
+    }
+
+    /// The automatic mode cuts every object at `x = 100` (a finger across it), keeping its
+    /// left part; a click answers like [`ByColour`].
+    struct CutAt100;
+
+    impl crate::segment::Segmenter for CutAt100 {
+        fn name(&self) -> &str {
+            "cut-at-100"
+        }
+
+        fn candidates(&self, image: &RgbImage) -> Result<Vec<Mask>, crate::PerceptionError> {
+            let (w, h) = image.dimensions();
+            Ok(vec![Mask::from_fn(w, h, |x, y| {
+                x < 100 && ByColour::coloured(image.get_pixel(x, y))
+            })])
+        }
+
+        fn at_point(
+            &self,
+            image: &RgbImage,
+            point: PixelPoint,
+        ) -> Result<Vec<Mask>, crate::PerceptionError> {
+            ByColour.at_point(image, point)
+        }
+    }
+
+    #[test]
+    fn a_refining_click_completes_a_cut_candidate_and_never_cuts_one() {
+        let disc =
+            |x: u32, y: u32, cx: f32, cy: f32, r: f32| (x as f32 - cx).hypot(y as f32 - cy) <= r;
+        let red = image::Rgb([200, 30, 30]);
+        let grey = image::Rgb([120, 120, 120]);
+        let scene = |w: u32, cx: f32| {
+            RgbImage::from_fn(w, 200, move |x, y| match disc(x, y, cx, 100.0, 16.0) {
+                true => red,
+                false => grey,
+            })
+        };
+        let (ego, robot) = (scene(200, 100.0), scene(240, 104.0));
+        let fruit = Mask::from_fn(240, 200, |x, y| disc(x, y, 104.0, 100.0, 16.0));
+        let gaze = PixelPoint { u: 100.0, v: 100.0 };
+        let grounder = |min_cover: f32| {
+            let mut config = crate::grounding::GroundingConfig::default();
+            config.refine_min_cover = min_cover;
+            Grounder::with_segmenter(config, Box::new(ByColour))
+                .unwrap()
+                .with_robot_segmenter(Box::new(CutAt100))
+        };
+        let cut = grounder(0.8).ground(&ego, gaze, &robot).unwrap();
+        let cut_iou = cut.mask.iou(&fruit);
+        assert!(
+            cut_iou < 0.6,
+            "the cut candidate is chosen: IoU {cut_iou:.2}"
+        );
+        let refined = grounder(0.8)
+            .with_refine_segmenter(Box::new(ByColour))
+            .ground(&ego, gaze, &robot)
+            .unwrap();
+        assert!(
+            refined.mask.iou(&fruit) > 0.95,
+            "refined: IoU {:.2} with the fruit, point {:?}",
+            refined.mask.iou(&fruit),
+            refined.point
+        );
+        assert!(refined.point_in_mask);
+        // A fruit touching a yellow plate, which the automatic mode merges with it: the click's
+        // answer (the fruit alone) holds a fifth of the merged mask, too little to be taken
+        // at the default cover, and taken when the cover asked is 0.
+        let yellow = image::Rgb([220, 200, 40]);
+        let robot = RgbImage::from_fn(240, 200, |x, y| {
+            if disc(x, y, 104.0, 100.0, 16.0) {
+                red
+            } else if disc(x, y, 150.0, 100.0, 30.0) {
+                yellow
+            } else {
+                grey
+            }
+        });
+        let merged = |min_cover: f32| {
+            grounder(min_cover)
+                .with_robot_segmenter(Box::new(ByColour))
+                .with_refine_segmenter(Box::new(ByColour))
+                .ground(&ego, gaze, &robot)
+                .unwrap()
+                .mask
+                .iou(&fruit)
+        };
+        assert!(
+            merged(0.8) < 0.5,
+            "the merged mask stays: IoU {:.2}",
+            merged(0.8)
+        );
+        assert!(
+            merged(0.0) > 0.95,
+            "cover 0 takes the fruit: IoU {:.2}",
+            merged(0.0)
+        );
     }
 }
