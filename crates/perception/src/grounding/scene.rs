@@ -901,8 +901,10 @@ mod tests {
         let fruit = Mask::from_fn(240, 200, |x, y| disc(x, y, 104.0, 100.0, 16.0));
         let gaze = PixelPoint { u: 100.0, v: 100.0 };
         let grounder = |min_cover: f32| {
-            let mut config = crate::grounding::GroundingConfig::default();
-            config.refine_min_cover = min_cover;
+            let config = crate::grounding::GroundingConfig {
+                refine_min_cover: min_cover,
+                ..Default::default()
+            };
             Grounder::with_segmenter(config, Box::new(ByColour))
                 .unwrap()
                 .with_robot_segmenter(Box::new(CutAt100))
