@@ -179,6 +179,14 @@ fn unusable_camera_geometry_and_settings_are_named() {
     config.scene.ground_scale = [2.0, 1.0];
     let err = Grounder::new(config).err().expect("refused").to_string();
     assert!(err.contains("ground_scale"), "{err}");
+    let err = Grounder::new(GroundingConfig {
+        refine_min_cover: f32::NAN,
+        ..GroundingConfig::default()
+    })
+    .err()
+    .expect("refused")
+    .to_string();
+    assert!(err.contains("refine_min_cover"), "{err}");
 }
 
 #[test]

@@ -885,6 +885,33 @@ mod tests {
         }
     }
 
+    /// A backend whose every answer is an error (a model that could not run).
+    struct Failing;
+
+    impl crate::segment::Segmenter for Failing {
+        fn name(&self) -> &str {
+            "failing"
+        }
+
+        fn candidates(&self, _: &RgbImage) -> Result<Vec<Mask>, crate::PerceptionError> {
+            Err(crate::PerceptionError::Backend {
+                backend: "failing".into(),
+                reason: "no model".into(),
+            })
+        }
+
+        fn at_point(
+            &self,
+            _: &RgbImage,
+            _: PixelPoint,
+        ) -> Result<Vec<Mask>, crate::PerceptionError> {
+            Err(crate::PerceptionError::Backend {
+                backend: "failing".into(),
+                reason: "no model".into(),
+            })
+        }
+    }
+
     #[test]
     fn a_refining_click_completes_a_cut_candidate_and_never_cuts_one() {
         let disc =
@@ -926,6 +953,12 @@ mod tests {
             refined.point
         );
         assert!(refined.point_in_mask);
+        // A refiner that fails leaves the chosen mask as it was.
+        let kept = grounder(0.8)
+            .with_refine_segmenter(Box::new(Failing))
+            .ground(&ego, gaze, &robot)
+            .unwrap();
+        assert_eq!(kept.mask.area(), cut.mask.area());
         // A fruit touching a yellow plate, which the automatic mode merges with it: the click's
         // answer (the fruit alone) holds a fifth of the merged mask, too little to be taken
         // at the default cover, and taken when the cover asked is 0.
