@@ -10,6 +10,11 @@
 //! prompt: { mode: contour+heatmap, thickness_px: 3, sigma_px: 12 }
 //! tracker: { search_radius_px: 24, hold_s: 1.0 }
 //! ```
+//!
+//! A file may start from another: `extends: other.yml` (relative to the file) takes that file's
+//! settings and overrides them key by key. Mappings merge; anything else replaces; a mapping
+//! naming another `backend:` than the base's replaces it whole (its keys are the new
+//! backend's). An ablation is then the few keys it changes.
 
 use std::path::Path;
 
@@ -39,11 +44,14 @@ impl PerceptionConfig {
         serde_yaml::from_str(text).map_err(|e| PerceptionError::Config(e.to_string()))
     }
 
+    /// The settings of the file at `path`, after its `extends:` chain.
     pub fn from_yaml_file(path: impl AsRef<Path>) -> Result<Self, PerceptionError> {
         let path = path.as_ref();
-        let text = std::fs::read_to_string(path)
-            .map_err(|e| PerceptionError::Config(format!("reading {}: {e}", path.display())))?;
-        Self::from_yaml_str(&text)
+        let value = extended_yaml(path, 0)?;
+        if value.is_null() {
+            return Ok(Self::default());
+        }
+        serde_yaml::from_value(value)
             .map_err(|e| PerceptionError::Config(format!("{}: {e}", path.display())))
     }
 
@@ -56,6 +64,56 @@ impl PerceptionConfig {
     pub fn validate(&self) -> Result<(), PerceptionError> {
         self.prompt.validate()?;
         self.tracker.validate()
+    }
+}
+
+/// Most `extends:` steps from one file: a longer chain is taken for a cycle.
+const MAX_EXTENDS: usize = 8;
+
+/// The YAML of the file at `path` on top of the file it `extends:`, if any.
+fn extended_yaml(path: &Path, depth: usize) -> Result<serde_yaml::Value, PerceptionError> {
+    let named =
+        |e: &dyn std::fmt::Display| PerceptionError::Config(format!("{}: {e}", path.display()));
+    if depth > MAX_EXTENDS {
+        return Err(named(&format!(
+            "more than {MAX_EXTENDS} `extends:` steps (do two files extend each other?)"
+        )));
+    }
+    let text = std::fs::read_to_string(path)
+        .map_err(|e| PerceptionError::Config(format!("reading {}: {e}", path.display())))?;
+    let mut value: serde_yaml::Value = serde_yaml::from_str(&text).map_err(|e| named(&e))?;
+    let Some(base) = value.as_mapping_mut().and_then(|m| m.remove("extends")) else {
+        return Ok(value);
+    };
+    let Some(base) = base.as_str() else {
+        return Err(named(
+            &"`extends:` must name a file, e.g. `extends: perception-sim-sam.yml`",
+        ));
+    };
+    let base = path.parent().unwrap_or(Path::new(".")).join(base);
+    let mut merged = extended_yaml(&base, depth + 1)?;
+    overlay(&mut merged, value);
+    Ok(merged)
+}
+
+/// `over`'s keys on top of `base`'s (see the module docs).
+fn overlay(base: &mut serde_yaml::Value, over: serde_yaml::Value) {
+    use serde_yaml::Value;
+    match (base, over) {
+        (Value::Mapping(b), Value::Mapping(o))
+            if b.get("backend")
+                .is_none_or(|k| o.get("backend").is_none_or(|n| n == k)) =>
+        {
+            for (k, v) in o {
+                match b.get_mut(&k) {
+                    Some(slot) => overlay(slot, v),
+                    None => {
+                        b.insert(k, v);
+                    }
+                }
+            }
+        }
+        (b, o) => *b = o,
     }
 }
 
@@ -80,5 +138,60 @@ mod tests {
         assert!(
             PerceptionConfig::from_yaml_str("grounding: { features: { backend: dino } }").is_err()
         );
+    }
+
+    #[test]
+    fn a_file_extends_another_key_by_key() {
+        let dir = tempfile::tempdir().unwrap();
+        let write = |name: &str, text: &str| {
+            let path = dir.path().join(name);
+            std::fs::write(&path, text).unwrap();
+            path
+        };
+        write(
+            "base.yml",
+            "grounding:\n  segmenter: { backend: graph, thresholds: [50] }\n  twin_margin: 0.2\n\
+             tracker: { hold_s: 2.0 }\n",
+        );
+        // Overrides one key and keeps the rest; a new backend replaces the old one's keys.
+        let child = write(
+            "child.yml",
+            "extends: base.yml\ngrounding:\n  twin_margin: 0.3\n  \
+             refine_segmenter: { backend: graph, max_side: 200 }\n",
+        );
+        let c = PerceptionConfig::from_yaml_file(&child).unwrap();
+        assert_eq!(c.grounding.twin_margin, 0.3);
+        assert_eq!(c.tracker.hold_s, 2.0);
+        let crate::segment::SegmenterConfig::Graph(g) = &c.grounding.segmenter else {
+            panic!("{:?}", c.grounding.segmenter)
+        };
+        assert_eq!(g.thresholds, vec![50.0]);
+        assert!(c.grounding.refine_segmenter.is_some());
+        let swapped = write(
+            "swapped.yml",
+            "extends: base.yml\ngrounding:\n  segmenter: { backend: sim_sam, model: m }\n",
+        );
+        let c = PerceptionConfig::from_yaml_file(&swapped).unwrap();
+        assert!(matches!(
+            c.grounding.segmenter,
+            crate::segment::SegmenterConfig::SimSam(_)
+        ));
+        // A missing base, a cycle and a base that is not a file name are named.
+        let orphan = write("orphan.yml", "extends: nowhere.yml\n");
+        let err = PerceptionConfig::from_yaml_file(&orphan)
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("nowhere.yml"), "{err}");
+        write("a.yml", "extends: b.yml\n");
+        let b = write("b.yml", "extends: a.yml\n");
+        let err = PerceptionConfig::from_yaml_file(&b)
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("extends"), "{err}");
+        let odd = write("odd.yml", "extends: [base.yml]\n");
+        let err = PerceptionConfig::from_yaml_file(&odd)
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("must name a file"), "{err}");
     }
 }
