@@ -194,4 +194,35 @@ mod tests {
             .to_string();
         assert!(err.contains("must name a file"), "{err}");
     }
+
+    #[test]
+    fn every_shipped_perception_config_loads() {
+        let configs = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../configs");
+        let mut loaded = 0;
+        for entry in std::fs::read_dir(&configs).unwrap() {
+            let path = entry.unwrap().path();
+            let name = path.file_name().unwrap().to_string_lossy().into_owned();
+            if name.starts_with("perception") && name.ends_with(".yml") {
+                let config = PerceptionConfig::from_yaml_file(&path)
+                    .unwrap_or_else(|e| panic!("{name}: {e}"));
+                config.validate().unwrap_or_else(|e| panic!("{name}: {e}"));
+                loaded += 1;
+            }
+        }
+        assert!(
+            loaded >= 4,
+            "only {loaded} perception configs in {}",
+            configs.display()
+        );
+        let refine =
+            PerceptionConfig::from_yaml_file(configs.join("perception-sim-sam-refine.yml"));
+        let base =
+            PerceptionConfig::from_yaml_file(configs.join("perception-sim-sam.yml")).unwrap();
+        let mut refine = refine.unwrap();
+        assert!(refine.grounding.refine_segmenter.take().is_some());
+        assert_eq!(
+            refine, base,
+            "the refine config is the learned one plus its one key"
+        );
+    }
 }
