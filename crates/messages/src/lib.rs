@@ -39,6 +39,7 @@ mod rle;
 mod robot_state;
 mod targets;
 mod trigger;
+pub mod yaml;
 
 pub use action::ActionChunk;
 pub use depth::DepthImage;

@@ -92,29 +92,8 @@ fn extended_yaml(path: &Path, depth: usize) -> Result<serde_yaml::Value, Percept
     };
     let base = path.parent().unwrap_or(Path::new(".")).join(base);
     let mut merged = extended_yaml(&base, depth + 1)?;
-    overlay(&mut merged, value);
+    gaze2act_messages::yaml::overlay(&mut merged, value);
     Ok(merged)
-}
-
-/// `over`'s keys on top of `base`'s (see the module docs).
-fn overlay(base: &mut serde_yaml::Value, over: serde_yaml::Value) {
-    use serde_yaml::Value;
-    match (base, over) {
-        (Value::Mapping(b), Value::Mapping(o))
-            if b.get("backend")
-                .is_none_or(|k| o.get("backend").is_none_or(|n| n == k)) =>
-        {
-            for (k, v) in o {
-                match b.get_mut(&k) {
-                    Some(slot) => overlay(slot, v),
-                    None => {
-                        b.insert(k, v);
-                    }
-                }
-            }
-        }
-        (b, o) => *b = o,
-    }
 }
 
 #[cfg(test)]

@@ -53,7 +53,7 @@ impl PolicyConfig {
                 },
             };
             let mut merged = serde_yaml::to_value(preset).map_err(bad)?;
-            merge(
+            gaze2act_messages::yaml::overlay(
                 &mut merged,
                 serde_yaml::Value::Mapping(std::mem::take(head)),
             );
@@ -152,23 +152,6 @@ pub enum BackboneConfig {
     Builtin,
     /// A TorchScript export of the user's backbone (frozen), see `backbone.rs`.
     Torchscript { path: std::path::PathBuf },
-}
-
-/// `over`'s keys replace `base`'s, mappings merged key by key.
-fn merge(base: &mut serde_yaml::Value, over: serde_yaml::Value) {
-    match (base, over) {
-        (serde_yaml::Value::Mapping(b), serde_yaml::Value::Mapping(o)) => {
-            for (k, v) in o {
-                match b.get_mut(&k) {
-                    Some(slot) => merge(slot, v),
-                    None => {
-                        b.insert(k, v);
-                    }
-                }
-            }
-        }
-        (slot, v) => *slot = v,
-    }
 }
 
 /// The flow-matching action head (GR00T N1.5's `FlowmatchingActionHead`, plus the gaze branch).
