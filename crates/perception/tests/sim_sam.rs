@@ -2,7 +2,8 @@
 //! `gaze2act train segmenter`; never retrained here) on a real simulated robot frame
 //! (`fixtures/tracker_*.png`): it loads, its masks score against the frame's ground truth, bad
 //! input is refused with an error naming what was wrong, and a missing model says where it was
-//! looked for and how to make one.
+//! looked for and how to make one. The fourth stage's model (models/sim-sam-reach) loads from
+//! its shipped config and clears the same floors.
 //!
 //! The same backend with MobileSAM's released weights (`model: mobile-sam`, the model folder
 //! scripts/setup.sh converts into `$GAZE2ACT_DEPS/weights`) and the segmenter settings of
@@ -271,19 +272,58 @@ fn a_missing_model_says_where_it_looked_and_how_to_train_one() {
     assert!(err.to_string().contains("track_prior_logit"), "{err}");
 }
 
-/// The shipped config's grounding segmenter (its tracker keeps SimSam, for speed).
-fn mobile_sam() -> Box<dyn Segmenter> {
-    let config = PerceptionConfig::from_yaml_file(
-        PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../configs/perception-mobile-sam.yml"),
-    )
-    .expect("configs/perception-mobile-sam.yml parses");
+/// A shipped config's grounding segmenter, which must be the SimSam model folder `model`
+/// (`missing` says where that folder comes from).
+fn grounding_segmenter(config: &str, model: &str, missing: &str) -> Box<dyn Segmenter> {
+    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("../../configs")
+        .join(config);
+    let config = PerceptionConfig::from_yaml_file(&path)
+        .unwrap_or_else(|e| panic!("{}: {e}", path.display()));
     assert!(matches!(
         &config.grounding.segmenter,
-        SegmenterConfig::SimSam(c) if c.model.ends_with("mobile-sam")
+        SegmenterConfig::SimSam(c) if c.model.ends_with(model)
     ));
-    config.grounding.segmenter.build().expect(
-        "the converted MobileSAM loads (scripts/setup.sh writes $GAZE2ACT_DEPS/weights/mobile-sam)",
+    config
+        .grounding
+        .segmenter
+        .build()
+        .unwrap_or_else(|e| panic!("{model} loads ({missing}): {e}"))
+}
+
+/// configs/perception-mobile-sam.yml's grounding segmenter (its tracker keeps SimSam, for speed).
+fn mobile_sam() -> Box<dyn Segmenter> {
+    grounding_segmenter(
+        "perception-mobile-sam.yml",
+        "mobile-sam",
+        "scripts/setup.sh writes $GAZE2ACT_DEPS/weights/mobile-sam",
     )
+}
+
+/// SimSam's fourth stage (models/sim-sam-reach, configs/perception-sim-sam-reach.yml): the
+/// shipped config finds it, and its click and automatic masks clear the third stage's floors.
+#[test]
+fn the_fourth_stage_model_loads_and_scores_at_the_shipped_model_s_floors() {
+    let s = grounding_segmenter(
+        "perception-sim-sam-reach.yml",
+        "models/sim-sam-reach",
+        "it is committed; see models/README.md",
+    );
+    let image = frame();
+    let found = s.automatic(&image).expect("automatic masks");
+    for name in OBJECTS {
+        let gt = truth(name);
+        let click = gt.interior_point().expect("object visible");
+        let clicked = best_iou(&s.at_point(&image, click).expect("point prompt"), &gt);
+        let candidate = best_iou(&found.candidates, &gt);
+        let object = best_iou(&found.objects, &gt);
+        eprintln!("{name}: click {clicked:.3}, candidate {candidate:.3}, whole object {object:.3}");
+        assert!(clicked >= CLICK_FLOOR, "{name}: click IoU {clicked:.3}");
+        assert!(
+            candidate >= CANDIDATE_FLOOR && object >= CANDIDATE_FLOOR,
+            "{name}: best candidate IoU {candidate:.3}, whole object {object:.3}"
+        );
+    }
 }
 
 // A floor under what MobileSAM measured on this 320×240 frame (the test prints it; worst: click
