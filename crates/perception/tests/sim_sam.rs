@@ -2,7 +2,8 @@
 //! `gaze2act train segmenter`; never retrained here) on a real simulated robot frame
 //! (`fixtures/tracker_*.png`): it loads, its masks score against the frame's ground truth, bad
 //! input is refused with an error naming what was wrong, and a missing model says where it was
-//! looked for and how to make one. The fourth stage's model (models/sim-sam-reach) loads from
+//! looked for and how to make one. On a frame of the object-level suite (`fixtures/wide_bowl_*`)
+//! the optional coarse pass finds a bowl the first pass cannot. The fourth stage's model (models/sim-sam-reach) loads from
 //! its shipped config and clears the same floors.
 //!
 //! The same backend with MobileSAM's released weights (`model: mobile-sam`, the model folder
@@ -262,6 +263,20 @@ fn a_missing_model_says_where_it_looked_and_how_to_train_one() {
             "{size}: {err}"
         );
     }
+    // The coarse pass is coarser than the first, in whole patches.
+    for size in [576, 640, 250] {
+        let config = SimSamSegmenterConfig {
+            coarse_input_size: size,
+            ..SimSamSegmenterConfig::default()
+        };
+        let err = SimSamSegmenter::new(&config)
+            .err()
+            .expect("bad coarse input");
+        assert!(
+            err.to_string().contains("coarse_input_size"),
+            "{size}: {err}"
+        );
+    }
     let config = SimSamSegmenterConfig {
         track_prior_logit: f32::NAN,
         ..SimSamSegmenterConfig::default()
@@ -367,4 +382,50 @@ fn mobile_sam_finds_the_frame_s_objects_by_click_automatically_and_by_mask() {
             assert!(iou >= FLOOR, "{name}: {what} IoU {iou:.3} below {FLOOR}");
         }
     }
+}
+
+/// A robot frame of the object-level suite (its third draw, `placement_bowl-001`) whose dark
+/// bowl, beside a box, is wider than the automatic mode's decoder windows at 576 px: every
+/// window cuts it, so the fine pass has no candidate of it. A coarse pass at 480 px
+/// (`coarse_input_size`) finds it, and adds to the fine pass's candidates and whole objects
+/// without dropping any.
+#[test]
+fn a_coarse_pass_finds_a_bowl_wider_than_the_decoder_windows_and_keeps_the_fine_masks() {
+    let image = image::open(fixture("wide_bowl_robot.png"))
+        .expect("fixture frame")
+        .to_rgb8();
+    let gt = Mask::from_gray(
+        &image::open(fixture("wide_bowl_truth.png"))
+            .expect("fixture mask")
+            .to_luma8(),
+    );
+    let coarse = SimSamSegmenter::new(&SimSamSegmenterConfig {
+        coarse_input_size: 480,
+        ..SimSamSegmenterConfig::default()
+    })
+    .expect("model");
+    let both = coarse.automatic(&image).expect("automatic masks");
+    let fine = segmenter().automatic(&image).expect("automatic masks");
+    let (with, without) = (
+        best_iou(&both.candidates, &gt),
+        best_iou(&fine.candidates, &gt),
+    );
+    let object = best_iou(&both.objects, &gt);
+    eprintln!(
+        "bowl: best candidate IoU {with:.3} with the coarse pass ({} candidates, whole \
+         object {object:.3}), {without:.3} without ({})",
+        both.candidates.len(),
+        fine.candidates.len()
+    );
+    assert!(
+        with >= 0.5 && object >= 0.5,
+        "bowl: best candidate IoU {with:.3}, whole object {object:.3}"
+    );
+    for m in &fine.candidates {
+        assert!(both.candidates.contains(m), "a fine candidate was dropped");
+    }
+    for m in &fine.objects {
+        assert!(both.objects.contains(m), "a fine whole object was dropped");
+    }
+    assert!(both.candidates.len() > fine.candidates.len());
 }

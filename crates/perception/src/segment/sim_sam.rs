@@ -13,9 +13,12 @@
 //!   (`automatic_input_size`), and each click's decoder sees only a window of tokens around
 //!   it (`decoder_window`, [`SimSam::decode_windows`]); answers that the window's edge cuts
 //!   are surfaces and are dropped. NMS runs on the low-resolution masks, and only the
-//!   survivors' windows are brought to full size.
+//!   survivors' windows are brought to full size. An object wider than a window at that zoom
+//!   is cut by every one; an optional second pass embeds the frame smaller
+//!   (`coarse_input_size`) for it, clicking only where the first found nothing.
 //! - Whole objects ([`Segmenter::objects`]): candidates that no larger candidate contains and
-//!   that are not the size of a table or a wall.
+//!   that are not the size of a table or a wall; the second pass's only where they hold none
+//!   of the first pass's objects (else they are one merged with a neighbour).
 //! - Mask prompt ([`Segmenter::at_mask`], the tracker): a window around the carried mask,
 //!   embedded smaller than the trained size (`track_input_size`) and decoded placed in the
 //!   trained frame, prompted with the mask's box and the mask itself at a weight that leaves
@@ -74,6 +77,15 @@ pub struct SimSamSegmenterConfig {
     /// 16). Above the model's trained size (384) it is a zoom: small objects cover more
     /// tokens, at the image encoder's cost growing with the area. Default 576.
     pub automatic_input_size: usize,
+    /// Automatic mode: a second pass with the frame embedded at this smaller longer side
+    /// (pixels, a multiple of 16; 0: none). An object wider than the decoder window at
+    /// `automatic_input_size` (a placement bowl) is cut by every window and dropped there; at
+    /// the coarser scale it fits one. Its answers join the first pass's where they overlap
+    /// none of them by more than `nms_iou`, so the finer outlines are kept. Default 0.
+    pub coarse_input_size: usize,
+    /// The second pass's clicks along the longer side (spaced as `square_spacing` says).
+    /// Default 12: it looks for large objects.
+    pub coarse_points_per_side: usize,
     /// Automatic mode, for speed: the grid is decoded coarse clicks first (every other row
     /// and column), and a later click is not decoded where earlier clicks' finest stable
     /// answers already cover it (it would answer the same masks): one whole answer, or two
@@ -141,6 +153,8 @@ impl Default for SimSamSegmenterConfig {
             points_per_batch: 16,
             decoder_window: 16,
             automatic_input_size: 576,
+            coarse_input_size: 0,
+            coarse_points_per_side: 12,
             skip_covered_clicks: true,
             recentre_cut_answers: false,
             refine_candidates: false,
@@ -377,9 +391,22 @@ impl SimSamSegmenter {
                 config.automatic_input_size
             )));
         }
-        if config.points_per_side == 0 || config.points_per_batch == 0 {
+        if !config.coarse_input_size.is_multiple_of(16)
+            || config.coarse_input_size >= config.automatic_input_size
+        {
+            return Err(bad(format!(
+                "coarse_input_size {} must be 0 (no second pass) or a multiple of 16 below \
+                 automatic_input_size {}",
+                config.coarse_input_size, config.automatic_input_size
+            )));
+        }
+        if config.points_per_side == 0
+            || config.points_per_batch == 0
+            || (config.coarse_input_size > 0 && config.coarse_points_per_side == 0)
+        {
             return Err(bad(
-                "points_per_side and points_per_batch must be positive".into()
+                "points_per_side, coarse_points_per_side and points_per_batch must be positive"
+                    .into(),
             ));
         }
         let device = config
@@ -465,6 +492,8 @@ impl SimSamSegmenter {
         model: &SimSam,
         pre: &sam::Preprocessed,
         embedding: &Tensor,
+        points_per_side: usize,
+        skip: &dyn Fn([f32; 2]) -> bool,
     ) -> Result<Vec<Patch>, PerceptionError> {
         let stride = model.config().embedding_stride();
         let (rh, rw) = pre.resized_size;
@@ -475,11 +504,7 @@ impl SimSamSegmenter {
             s => s as i64,
         }
         .min(model.config().grid() as i64);
-        let (cols, rows) = grid_shape(
-            self.config.points_per_side,
-            self.config.square_spacing,
-            (rw, rh),
-        );
+        let (cols, rows) = grid_shape(points_per_side, self.config.square_spacing, (rw, rh));
         let click = |c: usize, r: usize| {
             [
                 (c as f32 + 0.5) / cols as f32 * rw as f32,
@@ -493,7 +518,11 @@ impl SimSamSegmenter {
             let coarse = |&(c, r): &(usize, usize)| c.is_multiple_of(2) && r.is_multiple_of(2);
             order.sort_by_key(|p| !coarse(p));
         }
-        let clicks: Vec<[f32; 2]> = order.into_iter().map(|(c, r)| click(c, r)).collect();
+        let clicks: Vec<[f32; 2]> = order
+            .into_iter()
+            .map(|(c, r)| click(c, r))
+            .filter(|&c| !skip(c))
+            .collect();
         let mut covered = self
             .config
             .skip_covered_clicks
@@ -692,6 +721,97 @@ impl SimSamSegmenter {
         Ok(patches)
     }
 
+    /// The automatic mode's candidates: the fine pass's, then those the coarse pass adds
+    /// ([`SimSamSegmenterConfig::coarse_input_size`]), which skips clicks on the fine pass's
+    /// candidates and keeps answers that overlap none of them by more than `nms_iou`.
+    fn automatic_passes(
+        &self,
+        image: &RgbImage,
+    ) -> Result<(Vec<Mask>, Vec<Mask>), PerceptionError> {
+        check_image(image, "segmenter input")?;
+        let model = self.lock();
+        let fine = self.automatic_pass(
+            &model,
+            image,
+            self.config.automatic_input_size,
+            self.config.points_per_side,
+            &|_| false,
+        )?;
+        let mut coarse = Vec::new();
+        if self.config.coarse_input_size > 0 {
+            let answers = self.automatic_pass(
+                &model,
+                image,
+                self.config.coarse_input_size,
+                self.config.coarse_points_per_side,
+                &|p| fine.iter().any(|m| m.contains_point(p)),
+            )?;
+            for mask in answers {
+                if fine
+                    .iter()
+                    .chain(&coarse)
+                    .all(|m| m.iou(&mask) <= self.config.nms_iou)
+                {
+                    coarse.push(mask);
+                }
+            }
+            tracing::debug!(
+                "sim_sam automatic: {} candidates at {} px, {} more at {} px",
+                fine.len(),
+                self.config.automatic_input_size,
+                coarse.len(),
+                self.config.coarse_input_size
+            );
+        }
+        Ok((fine, coarse))
+    }
+
+    /// One scale of the automatic mode: the frame embedded at `input_size` (longer side, unpadded),
+    /// a grid of `points_per_side` clicks decoded in windows, NMS (and refinement), then the
+    /// survivors at the image's size, best first.
+    fn automatic_pass(
+        &self,
+        model: &SimSam,
+        image: &RgbImage,
+        input_size: usize,
+        points_per_side: usize,
+        skip: &dyn Fn(PixelPoint) -> bool,
+    ) -> Result<Vec<Mask>, PerceptionError> {
+        let started = std::time::Instant::now();
+        let pre = sam::preprocess(image, input_size, self.device);
+        let (oh, ow) = pre.original_size;
+        let (rh, rw) = pre.resized_size;
+        let to_image = |c: [f32; 2]| {
+            PixelPoint::new(c[0] * ow as f32 / rw as f32, c[1] * oh as f32 / rh as f32)
+        };
+        // The windows stay inside the image, so the padding is never decoded: not embedding
+        // it is ~20 % of the encoder's time on a 4:3 frame, at the same candidates.
+        let pixels = pre.unpadded_pixels(sim_sam::INPUT_MULTIPLE);
+        let embedding =
+            tch::no_grad(|| model.embed(&pixels)).map_err(|e| PerceptionError::backend(NAME, e))?;
+        let t_embed = started.elapsed();
+        let patches = self.automatic_patches(model, &pre, &embedding, points_per_side, &|c| {
+            skip(to_image(c))
+        })?;
+        let (t_grid, answers) = (started.elapsed(), patches.len());
+        let mut patches = non_maximum_suppression(patches, self.config.nms_iou);
+        if self.config.refine_candidates && !patches.is_empty() {
+            patches = self.refine(model, &pre, &embedding, patches)?;
+            patches = non_maximum_suppression(patches, self.config.nms_iou);
+        }
+        let t_nms = started.elapsed();
+        let masks = self.full_size(&pre, &patches, model.config().mask_stride())?;
+        tracing::debug!(
+            "sim_sam automatic at {input_size} px: embedding {t_embed:.1?}, grid {:.1?} \
+             ({answers} answers), nms/refine {:.1?} ({} kept), full size {:.1?}",
+            t_grid - t_embed,
+            t_nms - t_grid,
+            patches.len(),
+            started.elapsed() - t_nms
+        );
+        Ok(masks)
+    }
+
     /// The NMS survivors at the image's size: only their windows are upsampled, together.
     fn full_size(
         &self,
@@ -884,6 +1004,24 @@ fn distinct_windows(prompts: Vec<WindowPrompt<'static>>) -> Vec<WindowPrompt<'st
     kept
 }
 
+/// The candidates that are whole objects: at most `limit` pixels (larger ones are surfaces)
+/// and not `inside` (a fraction) within a larger candidate of that size, which they are a part of.
+fn whole_objects(candidates: &[Mask], limit: f64, inside: f32) -> Vec<Mask> {
+    let small: Vec<&Mask> = candidates
+        .iter()
+        .filter(|m| (m.area() as f64) <= limit)
+        .collect();
+    small
+        .iter()
+        .filter(|m| {
+            !small
+                .iter()
+                .any(|o| o.area() > m.area() && m.fraction_inside(o) >= inside)
+        })
+        .map(|m| (*m).clone())
+        .collect()
+}
+
 /// Greedy NMS, best score first, on the low-resolution masks.
 fn non_maximum_suppression(mut patches: Vec<Patch>, max_iou: f32) -> Vec<Patch> {
     patches.sort_by(|a, b| b.score.total_cmp(&a.score));
@@ -919,34 +1057,9 @@ impl Segmenter for SimSamSegmenter {
     }
 
     fn candidates(&self, image: &RgbImage) -> Result<Vec<Mask>, PerceptionError> {
-        check_image(image, "segmenter input")?;
-        let started = std::time::Instant::now();
-        let model = self.lock();
-        let pre = sam::preprocess(image, self.config.automatic_input_size, self.device);
-        // The windows stay inside the image, so the padding is never decoded: not embedding
-        // it is ~20 % of the encoder's time on a 4:3 frame, at the same candidates.
-        let pixels = pre.unpadded_pixels(sim_sam::INPUT_MULTIPLE);
-        let embedding =
-            tch::no_grad(|| model.embed(&pixels)).map_err(|e| PerceptionError::backend(NAME, e))?;
-        let t_embed = started.elapsed();
-        let patches = self.automatic_patches(&model, &pre, &embedding)?;
-        let (t_grid, answers) = (started.elapsed(), patches.len());
-        let mut patches = non_maximum_suppression(patches, self.config.nms_iou);
-        if self.config.refine_candidates && !patches.is_empty() {
-            patches = self.refine(&model, &pre, &embedding, patches)?;
-            patches = non_maximum_suppression(patches, self.config.nms_iou);
-        }
-        let t_nms = started.elapsed();
-        let masks = self.full_size(&pre, &patches, model.config().mask_stride())?;
-        tracing::debug!(
-            "sim_sam automatic: embedding {t_embed:.1?}, grid {:.1?} ({answers} answers), \
-             nms/refine {:.1?} ({} kept), full size {:.1?}",
-            t_grid - t_embed,
-            t_nms - t_grid,
-            patches.len(),
-            started.elapsed() - t_nms
-        );
-        Ok(masks)
+        let (mut fine, coarse) = self.automatic_passes(image)?;
+        fine.extend(coarse);
+        Ok(fine)
     }
 
     fn objects(&self, image: &RgbImage) -> Result<Vec<Mask>, PerceptionError> {
@@ -954,23 +1067,28 @@ impl Segmenter for SimSamSegmenter {
     }
 
     fn automatic(&self, image: &RgbImage) -> Result<AutomaticMasks, PerceptionError> {
-        let candidates = self.candidates(image)?;
+        let (fine, coarse) = self.automatic_passes(image)?;
         let limit = self.config.max_object_fraction as f64
             * f64::from(image.width())
             * f64::from(image.height());
-        let small: Vec<&Mask> = candidates
-            .iter()
-            .filter(|m| (m.area() as f64) <= limit)
-            .collect();
-        let objects = small
-            .iter()
-            .filter(|m| {
-                !small.iter().any(|o| {
-                    o.area() > m.area() && m.fraction_inside(o) >= self.config.contained_fraction
-                })
-            })
-            .map(|m| (*m).clone())
-            .collect();
+        let inside = self.config.contained_fraction;
+        let mut objects = whole_objects(&fine, limit, inside);
+        let fine_objects = objects.len();
+        // A coarse answer is an object only where the fine pass found none: holding one of
+        // its objects, it is that object merged with a neighbour.
+        let mut candidates = fine;
+        let first_coarse = candidates.len();
+        candidates.extend(coarse);
+        for m in whole_objects(&candidates, limit, inside) {
+            let coarse = candidates[first_coarse..].contains(&m);
+            if coarse
+                && !objects[..fine_objects]
+                    .iter()
+                    .any(|o| o.fraction_inside(&m) >= inside)
+            {
+                objects.push(m);
+            }
+        }
         Ok(AutomaticMasks {
             candidates,
             objects,
