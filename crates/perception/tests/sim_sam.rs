@@ -278,6 +278,14 @@ fn a_missing_model_says_where_it_looked_and_how_to_train_one() {
         );
     }
     let config = SimSamSegmenterConfig {
+        coarse_min_extent: -1.0,
+        ..SimSamSegmenterConfig::default()
+    };
+    let err = SimSamSegmenter::new(&config)
+        .err()
+        .expect("bad coarse extent");
+    assert!(err.to_string().contains("coarse_min_extent"), "{err}");
+    let config = SimSamSegmenterConfig {
         track_prior_logit: f32::NAN,
         ..SimSamSegmenterConfig::default()
     };
@@ -388,7 +396,7 @@ fn mobile_sam_finds_the_frame_s_objects_by_click_automatically_and_by_mask() {
 /// bowl, beside a box, is wider than the automatic mode's decoder windows at 576 px: every
 /// window cuts it, so the fine pass has no candidate of it. A coarse pass at 480 px
 /// (`coarse_input_size`) finds it, and adds to the fine pass's candidates and whole objects
-/// without dropping any.
+/// without dropping any, only masks too wide for the fine pass (`coarse_min_extent`).
 #[test]
 fn a_coarse_pass_finds_a_bowl_wider_than_the_decoder_windows_and_keeps_the_fine_masks() {
     let image = image::open(fixture("wide_bowl_robot.png"))
@@ -428,4 +436,15 @@ fn a_coarse_pass_finds_a_bowl_wider_than_the_decoder_windows_and_keeps_the_fine_
         assert!(both.objects.contains(m), "a fine whole object was dropped");
     }
     assert!(both.candidates.len() > fine.candidates.len());
+    // What the coarse pass adds is wide: half a first-pass decoder window (16 tokens of 8
+    // input pixels at 576 px for 640) or more along its longer side.
+    let min_extent = 0.5 * 16.0 * 8.0 * 640.0 / 576.0;
+    for m in &both.candidates[fine.candidates.len()..] {
+        let b = m.bbox().expect("candidates are non-empty");
+        let extent = b.width().max(b.height()) as f32;
+        assert!(
+            extent >= min_extent,
+            "a coarse candidate {extent} px across"
+        );
+    }
 }

@@ -86,6 +86,10 @@ pub struct SimSamSegmenterConfig {
     /// The second pass's clicks along the longer side (spaced as `square_spacing` says).
     /// Default 12: it looks for large objects.
     pub coarse_points_per_side: usize,
+    /// The second pass keeps an answer only where its box's longer side is at least this
+    /// fraction of a first-pass decoder window's side (in image pixels): a smaller one fits
+    /// such a window, and is left to the first pass (floor tiles, slivers). Default 0.5.
+    pub coarse_min_extent: f32,
     /// Automatic mode, for speed: the grid is decoded coarse clicks first (every other row
     /// and column), and a later click is not decoded where earlier clicks' finest stable
     /// answers already cover it (it would answer the same masks): one whole answer, or two
@@ -155,6 +159,7 @@ impl Default for SimSamSegmenterConfig {
             automatic_input_size: 576,
             coarse_input_size: 0,
             coarse_points_per_side: 12,
+            coarse_min_extent: 0.5,
             skip_covered_clicks: true,
             recentre_cut_answers: false,
             refine_candidates: false,
@@ -398,6 +403,12 @@ impl SimSamSegmenter {
                 "coarse_input_size {} must be 0 (no second pass) or a multiple of 16 below \
                  automatic_input_size {}",
                 config.coarse_input_size, config.automatic_input_size
+            )));
+        }
+        if !(config.coarse_min_extent.is_finite() && config.coarse_min_extent >= 0.0) {
+            return Err(bad(format!(
+                "coarse_min_extent {} must be a finite fraction ≥ 0 of a decoder window",
+                config.coarse_min_extent
             )));
         }
         if config.points_per_side == 0
@@ -746,11 +757,22 @@ impl SimSamSegmenter {
                 self.config.coarse_points_per_side,
                 &|p| fine.iter().any(|m| m.contains_point(p)),
             )?;
+            // A first-pass decoder window's side in image pixels.
+            let tokens = match self.config.decoder_window {
+                0 => model.config().grid(),
+                t => t.min(model.config().grid()),
+            };
+            let window_px = (tokens * model.config().embedding_stride()) as f32
+                * image.width().max(image.height()) as f32
+                / self.config.automatic_input_size as f32;
+            let min_extent = self.config.coarse_min_extent * window_px;
             for mask in answers {
-                if fine
-                    .iter()
-                    .chain(&coarse)
-                    .all(|m| m.iou(&mask) <= self.config.nms_iou)
+                let extent = mask.bbox().map_or(0, |b| b.width().max(b.height())) as f32;
+                if extent >= min_extent
+                    && fine
+                        .iter()
+                        .chain(&coarse)
+                        .all(|m| m.iou(&mask) <= self.config.nms_iou)
                 {
                     coarse.push(mask);
                 }
