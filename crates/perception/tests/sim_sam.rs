@@ -243,56 +243,33 @@ fn a_missing_model_says_where_it_looked_and_how_to_train_one() {
     let text = err.to_string();
     assert!(text.contains("no/such/sim-sam"), "{text}");
     assert!(text.contains("gaze2act train segmenter"), "{text}");
-    let config = SimSamSegmenterConfig {
-        point_window: 0.0,
-        ..SimSamSegmenterConfig::default()
+    // Each bad setting is refused with its key named. The tracker's input can only be smaller
+    // than the trained 384 px and the coarse pass coarser than the first, in whole patches.
+    let with = |set: fn(&mut SimSamSegmenterConfig)| {
+        let mut config = SimSamSegmenterConfig::default();
+        set(&mut config);
+        config
     };
-    let err = SimSamSegmenter::new(&config).err().expect("bad window");
-    assert!(err.to_string().contains("point_window"), "{err}");
-    // The tracker's input can only be smaller than the trained 384 px, in whole patches.
-    for size in [0, 250, 400] {
-        let config = SimSamSegmenterConfig {
-            track_input_size: size,
-            ..SimSamSegmenterConfig::default()
-        };
+    let bad = [
+        ("point_window", with(|c| c.point_window = 0.0)),
+        ("track_input_size", with(|c| c.track_input_size = 0)),
+        ("track_input_size", with(|c| c.track_input_size = 250)),
+        ("track_input_size", with(|c| c.track_input_size = 400)),
+        ("coarse_input_size", with(|c| c.coarse_input_size = 576)),
+        ("coarse_input_size", with(|c| c.coarse_input_size = 640)),
+        ("coarse_input_size", with(|c| c.coarse_input_size = 250)),
+        ("coarse_min_extent", with(|c| c.coarse_min_extent = -1.0)),
+        (
+            "track_prior_logit",
+            with(|c| c.track_prior_logit = f32::NAN),
+        ),
+    ];
+    for (key, config) in bad {
         let err = SimSamSegmenter::new(&config)
             .err()
-            .expect("bad track input");
-        assert!(
-            err.to_string().contains("track_input_size"),
-            "{size}: {err}"
-        );
+            .unwrap_or_else(|| panic!("{key}: a bad value was taken"));
+        assert!(err.to_string().contains(key), "{key}: {err}");
     }
-    // The coarse pass is coarser than the first, in whole patches.
-    for size in [576, 640, 250] {
-        let config = SimSamSegmenterConfig {
-            coarse_input_size: size,
-            ..SimSamSegmenterConfig::default()
-        };
-        let err = SimSamSegmenter::new(&config)
-            .err()
-            .expect("bad coarse input");
-        assert!(
-            err.to_string().contains("coarse_input_size"),
-            "{size}: {err}"
-        );
-    }
-    let config = SimSamSegmenterConfig {
-        coarse_min_extent: -1.0,
-        ..SimSamSegmenterConfig::default()
-    };
-    let err = SimSamSegmenter::new(&config)
-        .err()
-        .expect("bad coarse extent");
-    assert!(err.to_string().contains("coarse_min_extent"), "{err}");
-    let config = SimSamSegmenterConfig {
-        track_prior_logit: f32::NAN,
-        ..SimSamSegmenterConfig::default()
-    };
-    let err = SimSamSegmenter::new(&config)
-        .err()
-        .expect("bad prior weight");
-    assert!(err.to_string().contains("track_prior_logit"), "{err}");
 }
 
 /// A shipped config's grounding segmenter, which must be the SimSam model folder `model`
