@@ -80,8 +80,10 @@ pub struct SimSamSegmenterConfig {
     /// Automatic mode: a second pass with the frame embedded at this smaller longer side
     /// (pixels, a multiple of 16; 0: none). An object wider than the decoder window at
     /// `automatic_input_size` (a placement bowl) is cut by every window and dropped there; at
-    /// the coarser scale it fits one. Its answers join the first pass's where they overlap
-    /// none of them by more than `nms_iou`, so the finer outlines are kept. Default 0.
+    /// the coarser scale it fits one. Its wide answers (`coarse_min_extent`) join the first
+    /// pass's where they overlap none of them by more than `nms_iou`, so the finer outlines
+    /// are kept. Off by default (0): it costs ~110 ms on 2 CPU threads
+    /// (configs/perception-sim-sam-coarse.yml sets 480).
     pub coarse_input_size: usize,
     /// The second pass's clicks along the longer side (spaced as `square_spacing` says).
     /// Default 12: it looks for large objects.
@@ -734,7 +736,8 @@ impl SimSamSegmenter {
 
     /// The automatic mode's candidates: the fine pass's, then those the coarse pass adds
     /// ([`SimSamSegmenterConfig::coarse_input_size`]), which skips clicks on the fine pass's
-    /// candidates and keeps answers that overlap none of them by more than `nms_iou`.
+    /// candidates and keeps answers at least `coarse_min_extent` of a fine window across that
+    /// overlap none of them by more than `nms_iou`.
     fn automatic_passes(
         &self,
         image: &RgbImage,
@@ -1102,8 +1105,8 @@ impl Segmenter for SimSamSegmenter {
         let first_coarse = candidates.len();
         candidates.extend(coarse);
         for m in whole_objects(&candidates, limit, inside) {
-            let coarse = candidates[first_coarse..].contains(&m);
-            if coarse
+            let from_coarse = candidates[first_coarse..].contains(&m);
+            if from_coarse
                 && !objects[..fine_objects]
                     .iter()
                     .any(|o| o.fraction_inside(&m) >= inside)
