@@ -2,9 +2,10 @@
 //! `gaze2act train segmenter`; never retrained here) on a real simulated robot frame
 //! (`fixtures/tracker_*.png`): it loads, its masks score against the frame's ground truth, bad
 //! input is refused with an error naming what was wrong, and a missing model says where it was
-//! looked for and how to make one. On a frame of the object-level suite (`fixtures/wide_bowl_*`)
-//! the optional coarse pass finds a bowl the first pass cannot. The fourth stage's model (models/sim-sam-reach) loads from
-//! its shipped config and clears the same floors.
+//! looked for and how to make one. On a frame of the object-level suite
+//! (`fixtures/wide_bowl_*`) the optional coarse pass finds a bowl the first pass cannot. The
+//! fourth stage's model (models/sim-sam-reach) loads from its shipped config and clears the same
+//! floors.
 //!
 //! The same backend with MobileSAM's released weights (`model: mobile-sam`, the model folder
 //! scripts/setup.sh converts into `$GAZE2ACT_DEPS/weights`) and the segmenter settings of
@@ -15,7 +16,7 @@ use std::path::PathBuf;
 
 use gaze2act_messages::PixelPoint;
 use gaze2act_perception::segment::{
-    Segmenter, SegmenterConfig, SimSamSegmenter, SimSamSegmenterConfig,
+    AutomaticMasks, Segmenter, SegmenterConfig, SimSamSegmenter, SimSamSegmenterConfig,
 };
 use gaze2act_perception::{Mask, PerceptionConfig, PerceptionError};
 use image::RgbImage;
@@ -58,6 +59,23 @@ const FED_BACK_FLOOR: f32 = 0.85;
 
 fn best_iou(masks: &[Mask], truth: &Mask) -> f32 {
     masks.iter().map(|m| m.iou(truth)).fold(0.0, f32::max)
+}
+
+/// An object's IoU with its truth `gt`: of the masks a click inside it answers (the best),
+/// of the best automatic candidate and of the best whole object in `found`.
+fn click_candidate_object(
+    s: &dyn Segmenter,
+    image: &RgbImage,
+    found: &AutomaticMasks,
+    gt: &Mask,
+) -> (f32, f32, f32) {
+    let click = gt.interior_point().expect("object visible");
+    let clicked = best_iou(&s.at_point(image, click).expect("point prompt"), gt);
+    (
+        clicked,
+        best_iou(&found.candidates, gt),
+        best_iou(&found.objects, gt),
+    )
 }
 
 const OBJECTS: [&str; 3] = ["cup_a", "cup_b", "bowl_white"];
@@ -313,10 +331,7 @@ fn the_fourth_stage_model_loads_and_scores_at_the_shipped_model_s_floors() {
     let found = s.automatic(&image).expect("automatic masks");
     for name in OBJECTS {
         let gt = truth(name);
-        let click = gt.interior_point().expect("object visible");
-        let clicked = best_iou(&s.at_point(&image, click).expect("point prompt"), &gt);
-        let candidate = best_iou(&found.candidates, &gt);
-        let object = best_iou(&found.objects, &gt);
+        let (clicked, candidate, object) = click_candidate_object(&*s, &image, &found, &gt);
         eprintln!("{name}: click {clicked:.3}, candidate {candidate:.3}, whole object {object:.3}");
         assert!(clicked >= CLICK_FLOOR, "{name}: click IoU {clicked:.3}");
         assert!(
@@ -344,12 +359,9 @@ fn mobile_sam_finds_the_frame_s_objects_by_click_automatically_and_by_mask() {
         found.candidates.len(),
         found.objects.len()
     );
-    for name in ["cup_a", "cup_b", "bowl_white"] {
+    for name in OBJECTS {
         let gt = truth(name);
-        let click = gt.interior_point().expect("object visible");
-        let clicked = best_iou(&s.at_point(&image, click).expect("point prompt"), &gt);
-        let candidate = best_iou(&found.candidates, &gt);
-        let object = best_iou(&found.objects, &gt);
+        let (clicked, candidate, object) = click_candidate_object(&*s, &image, &found, &gt);
         let tracked = s
             .at_mask(&image, &gt)
             .expect("mask prompt")

@@ -1029,21 +1029,23 @@ fn distinct_windows(prompts: Vec<WindowPrompt<'static>>) -> Vec<WindowPrompt<'st
     kept
 }
 
-/// The candidates that are whole objects: at most `limit` pixels (larger ones are surfaces)
-/// and not `inside` (a fraction) within a larger candidate of that size, which they are a part of.
-fn whole_objects(candidates: &[Mask], limit: f64, inside: f32) -> Vec<Mask> {
-    let small: Vec<&Mask> = candidates
-        .iter()
-        .filter(|m| (m.area() as f64) <= limit)
+/// The indices of the candidates that are whole objects: at most `limit` pixels (larger ones
+/// are surfaces) and not `inside` (a fraction) within a larger candidate of that size, which
+/// they are a part of.
+fn whole_objects(candidates: &[Mask], limit: f64, inside: f32) -> Vec<usize> {
+    let small: Vec<usize> = (0..candidates.len())
+        .filter(|&i| (candidates[i].area() as f64) <= limit)
         .collect();
     small
         .iter()
-        .filter(|m| {
-            !small
-                .iter()
-                .any(|o| o.area() > m.area() && m.fraction_inside(o) >= inside)
+        .copied()
+        .filter(|&i| {
+            let m = &candidates[i];
+            !small.iter().any(|&j| {
+                let o = &candidates[j];
+                o.area() > m.area() && m.fraction_inside(o) >= inside
+            })
         })
-        .map(|m| (*m).clone())
         .collect()
 }
 
@@ -1097,21 +1099,26 @@ impl Segmenter for SimSamSegmenter {
             * f64::from(image.width())
             * f64::from(image.height());
         let inside = self.config.contained_fraction;
-        let mut objects = whole_objects(&fine, limit, inside);
+        let mut objects: Vec<Mask> = whole_objects(&fine, limit, inside)
+            .into_iter()
+            .map(|i| fine[i].clone())
+            .collect();
         let fine_objects = objects.len();
-        // A coarse answer is an object only where the fine pass found none: holding one of
-        // its objects, it is that object merged with a neighbour.
+        let first_coarse = fine.len();
         let mut candidates = fine;
-        let first_coarse = candidates.len();
         candidates.extend(coarse);
-        for m in whole_objects(&candidates, limit, inside) {
-            let from_coarse = candidates[first_coarse..].contains(&m);
-            if from_coarse
-                && !objects[..fine_objects]
-                    .iter()
-                    .any(|o| o.fraction_inside(&m) >= inside)
-            {
-                objects.push(m);
+        if candidates.len() > first_coarse {
+            // A coarse answer is an object only where the fine pass found none: holding one
+            // of its objects, it is that object merged with a neighbour.
+            for i in whole_objects(&candidates, limit, inside) {
+                let m = &candidates[i];
+                if i >= first_coarse
+                    && !objects[..fine_objects]
+                        .iter()
+                        .any(|o| o.fraction_inside(m) >= inside)
+                {
+                    objects.push(m.clone());
+                }
             }
         }
         Ok(AutomaticMasks {
