@@ -20,11 +20,22 @@ grounding:
   # 2): three draws 121 → 137 of 168 correct, 37 → 18 wrong; the gate 20 → 23 of 27. Context
   # pairs whose footprint widths disagree by more than ×1.6 (`ground_width_ratio`, the
   # default) are not explained by a map: 137 → 139 correct, 18 → 15 wrong, gate 23/27, 1 wrong.
+  # The ten ego objects nearest the gaze were often the robot's fingers cut into pieces, and
+  # the look-alike that tells twins apart was left out: 16 (`max_ego_objects`) gave three
+  # draws 139 → 141 correct, wrong 15 → 15. The chosen mask is then completed by SimSam's own
+  # click at the grounded point (`refine_segmenter`, ~30 ms: a cup behind the fingers), and a
+  # choice that looks less like the gazed object than 0.63 is an abstention (`min_score`: the
+  # two wrong answers below it were fruit with no whole-object mask of their own; no right one
+  # scored below 0.68): 141 → 142 correct, 15 → 12 wrong, gate 23/27 and none wrong (README,
+  # "The table plane").
+  min_score: 0.63
+  refine_segmenter: { backend: sim_sam, model: models/sim-sam }
   scene:
     click_merge_ratio: 2.0
     own_body_similarity: 0.85
     transfer_area_ratio: 4
     appearance_weight: 8
+    max_ego_objects: 16
 
 fixation:
   max_velocity_px_s: 400   # ego px/s; faster samples are saccades
