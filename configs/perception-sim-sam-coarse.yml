@@ -3,7 +3,7 @@
 # for objects wider than a decoder window at 576 px (placement bowls), clicking only where the
 # first pass found nothing and keeping answers at least half a window across. Over the
 # object-level suite's three draws a candidate of IoU ≥ 0.5 exists for 160 of 168 gazed objects
-# against 157, and selection is 145 correct, 11 wrong against 142 and 12; but the automatic
+# against 157, but selection is no better (145 correct, 12 wrong, as without it), and the automatic
 # call takes ~316 ms against ~207 ms, over its 250 ms. README, "Learned segmentation".
 extends: perception-sim-sam.yml
 grounding:

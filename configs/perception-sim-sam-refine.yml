@@ -2,8 +2,8 @@
 # the grounded point (its released weights, which scripts/setup.sh converts): of the answers that
 # hold refine_min_cover (0.8) of the chosen mask, the one that looks most like the gazed ego
 # object replaces it where it looks more alike. It completes placement bowls SimSam cuts in half
-# and a cup behind the fingers. Three draws of the object-level suite: 142 → 145 of 168 correct,
-# 12 → 9 wrong, mean IoU 0.681 → 0.725 against SimSam's own click, the base config's refiner
+# and a cup behind the fingers. Three draws of the object-level suite: 145 → 148 of 168 correct,
+# 12 → 9 wrong, mean IoU 0.696 → 0.742 against SimSam's own click, the base config's refiner
 # (README, "Two segmenters in one grounding").
 # It costs one MobileSAM click per grounding (about 1.7 s on 2 cores), which the simulated
 # dataflows cannot afford there: with it, configs/demo.yml's prompted frames fell 7.5 s behind the

@@ -27,7 +27,10 @@ grounding:
   # choice that looks less like the gazed object than 0.63 is an abstention (`min_score`: the
   # two wrong answers below it were fruit with no whole-object mask of their own; no right one
   # scored below 0.68): 141 → 142 correct, 15 → 12 wrong, gate 23/27 and none wrong (README,
-  # "The table plane").
+  # "The table plane"). Each other ego object may pair with any of its 5 likeliest robot
+  # objects (`matches_per_object`, default 3; among look-alikes and their pieces three is
+  # few): three twins that had stayed tied are told apart, 142 → 145 correct, 12 wrong; 4 and
+  # 7 gave the same.
   min_score: 0.63
   refine_segmenter: { backend: sim_sam, model: models/sim-sam }
   scene:
@@ -36,6 +39,7 @@ grounding:
     transfer_area_ratio: 4
     appearance_weight: 8
     max_ego_objects: 16
+    matches_per_object: 5
 
 fixation:
   max_velocity_px_s: 400   # ego px/s; faster samples are saccades

@@ -195,13 +195,17 @@ mod tests {
         );
         let refine =
             PerceptionConfig::from_yaml_file(configs.join("perception-sim-sam-refine.yml"));
-        let base =
+        let mut base =
             PerceptionConfig::from_yaml_file(configs.join("perception-sim-sam.yml")).unwrap();
         let mut refine = refine.unwrap();
-        assert!(refine.grounding.refine_segmenter.take().is_some());
+        assert_ne!(
+            refine.grounding.refine_segmenter.take(),
+            base.grounding.refine_segmenter.take(),
+            "the refine config names another refiner than the learned one"
+        );
         assert_eq!(
             refine, base,
-            "the refine config is the learned one plus its one key"
+            "the refine config is the learned one but for its refiner"
         );
     }
 }
